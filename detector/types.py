@@ -1,0 +1,172 @@
+"""Data types that cross layers (sim → detector → scoring). Frozen dataclasses, units in the names.
+
+Frames and axes
+---------------
+* World: MuJoCo's, z up, metres.
+* Body / IMU frame: x forward, y left, z up (MuJoCo convention for the quadrotor body). The IMU site is aligned with
+  the body, so gyro and accelerometer vectors are expressed in this frame.
+* Camera frame (``CameraPose.rotation_world_from_cam``): OpenCV convention, x right, y down, z along the optical
+  axis. Pixel (u, v) = (column, row); (0, 0) is the centre of the top-left pixel.
+* Image motion (``FrameMotion``): the displacement, in pixels, of the static background in the image from the
+  previous frame to this one. A static scene point seen at (u, v) in frame t-1 is seen at (u + dx_px, v + dy_px)
+  in frame t (for a pure camera rotation, to first order at the image centre). See docs/algorithm.md.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+class IntruderKind(enum.Enum):
+    UAV = "uav"
+    BIRD = "bird"
+
+
+@dataclass(frozen=True)
+class ImuSample:
+    """One IMU reading. ``gyro_radps`` and ``accel_mps2`` have shape (3,), body frame (x fwd, y left, z up).
+
+    The accelerometer measures specific force: at rest it reads about +9.81 m/s² along body +z.
+    """
+
+    t_s: float
+    gyro_radps: np.ndarray
+    accel_mps2: np.ndarray
+
+
+@dataclass(frozen=True)
+class CameraIntrinsics:
+    """Pinhole intrinsics in pixels for an image of ``width_px`` × ``height_px``."""
+
+    width_px: int
+    height_px: int
+    fx_px: float
+    fy_px: float
+    cx_px: float
+    cy_px: float
+
+    def matrix(self) -> np.ndarray:
+        """3×3 camera matrix K."""
+        return np.array([[self.fx_px, 0.0, self.cx_px], [0.0, self.fy_px, self.cy_px], [0.0, 0.0, 1.0]])
+
+    @staticmethod
+    def from_hfov(width_px: int, height_px: int, hfov_deg: float) -> CameraIntrinsics:
+        """Square pixels, principal point at the image centre, horizontal field of view ``hfov_deg``."""
+        fx = (width_px / 2.0) / np.tan(np.deg2rad(hfov_deg) / 2.0)
+        return CameraIntrinsics(width_px, height_px, fx, fx, (width_px - 1) / 2.0, (height_px - 1) / 2.0)
+
+
+@dataclass(frozen=True)
+class CameraPose:
+    """Camera position (world, m, shape (3,)) and rotation world←camera (3×3, OpenCV camera axes)."""
+
+    position_m: np.ndarray
+    rotation_world_from_cam: np.ndarray
+
+    def project(self, intrinsics: CameraIntrinsics, point_world_m: np.ndarray) -> tuple[float, float, float]:
+        """Project a world point; returns (u_px, v_px, depth_m). Depth <= 0 means behind the camera."""
+        p_cam = self.rotation_world_from_cam.T @ (np.asarray(point_world_m, float) - self.position_m)
+        z = float(p_cam[2])
+        if z <= 1e-9:
+            return float("nan"), float("nan"), z
+        u = intrinsics.fx_px * p_cam[0] / z + intrinsics.cx_px
+        v = intrinsics.fy_px * p_cam[1] / z + intrinsics.cy_px
+        return float(u), float(v), z
+
+
+@dataclass(frozen=True)
+class FrameMotion:
+    """Background image shift since the previous frame, pixels (see module docstring for the sign)."""
+
+    dx_px: float
+    dy_px: float
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.dx_px) and np.isfinite(self.dy_px)):
+            raise ValueError(f"FrameMotion: expected finite dx_px, dy_px, found ({self.dx_px!r}, {self.dy_px!r})")
+
+
+ZERO_MOTION = FrameMotion(0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class Box:
+    """Axis-aligned box in pixels, inclusive: columns x0..x1, rows y0..y1. ``area_px`` = pixels in the region."""
+
+    x0: int
+    y0: int
+    x1: int
+    y1: int
+    area_px: int = 0
+
+    @property
+    def width_px(self) -> int:
+        return self.x1 - self.x0 + 1
+
+    @property
+    def height_px(self) -> int:
+        return self.y1 - self.y0 + 1
+
+    def overlaps(self, other: Box) -> bool:
+        return not (self.x1 < other.x0 or other.x1 < self.x0 or self.y1 < other.y0 or other.y1 < self.y0)
+
+    def iou(self, other: Box) -> float:
+        ix = min(self.x1, other.x1) - max(self.x0, other.x0) + 1
+        iy = min(self.y1, other.y1) - max(self.y0, other.y0) + 1
+        if ix <= 0 or iy <= 0:
+            return 0.0
+        inter = ix * iy
+        return inter / (self.width_px * self.height_px + other.width_px * other.height_px - inter)
+
+
+@dataclass(frozen=True)
+class GroundTruthObject:
+    """One intruder visible in a frame: instance id (as in the mask), kind, box, range and projected centre."""
+
+    object_id: int
+    kind: IntruderKind
+    box: Box
+    range_m: float
+    center_px: tuple[float, float]
+    visible_px: int
+
+
+@dataclass(frozen=True)
+class CameraFrame:
+    """One camera frame as the detector sees it, with ground truth where it exists.
+
+    ``gray``: (H, W) uint8. ``rgb``: (H, W, 3) uint8 or None. ``instance_ids``: (H, W) int32 intruder ids
+    (0 = background) or None for real footage. ``true_motion``: the true background shift, or None.
+    """
+
+    index: int
+    t_s: float
+    gray: np.ndarray
+    rgb: np.ndarray | None = None
+    instance_ids: np.ndarray | None = None
+    objects: tuple[GroundTruthObject, ...] = ()
+    intrinsics: CameraIntrinsics | None = None
+    pose: CameraPose | None = None
+    true_motion: FrameMotion | None = None
+
+
+@dataclass(frozen=True)
+class DetectorStats:
+    """Per-frame detector statistics. ``cycles`` is the simulated clock count (RTL only, else None)."""
+
+    foreground_px: int
+    boxes: int
+    process_time_s: float
+    cycles: int | None = None
+
+
+@dataclass(frozen=True)
+class Detections:
+    """Detector output: ``mask`` (H, W) bool after the median filters, ``boxes`` sorted by (y0, x0, y1, x1)."""
+
+    mask: np.ndarray
+    boxes: tuple[Box, ...]
+    stats: DetectorStats = field(default_factory=lambda: DetectorStats(0, 0, 0.0))
