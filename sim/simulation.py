@@ -1,0 +1,254 @@
+"""The simulation facade (docs/contracts/sim_api.md): world + controller + kinematic intruders + IMU + camera.
+
+Time line. Physics runs at ``timing.physics_hz``; tick ``i`` is the step from ``t_i = i / physics_hz`` to ``t_{i+1}``.
+Each tick, in this order:
+
+1. on a control or camera tick, the intruders' mocap poses and their rotor / wing joints are set to their values
+   at ``t_i`` (they are kinematic and collide with nothing, so nothing physical reads them in between; the joints
+   keep turning at their set rates meanwhile); the ego's airframe drag at its current velocity is applied
+   (``xfrc_applied``);
+2. ``mj_step1``: kinematics and velocity-stage sensors (the gyro) at ``t_i``;
+3. on a control tick, the controller reads the state at ``t_i`` and sets the motor commands;
+4. on a camera tick, the frame at ``t_i`` is captured (kinematics are those of ``t_i``) with the true states;
+5. ``mj_step2``: accelerations (with the new commands), acceleration-stage sensors (the accelerometer) at ``t_i``,
+   then integration to ``t_{i+1}``;
+6. on an IMU tick, gyro and specific force at ``t_i`` go through the IMU noise model.
+
+So sensors, control, camera and IMU all see one consistent instant, and a frame at ``t_n`` is delivered together
+with every IMU sample in ``(t_{n-1}, t_n]``. Splitting ``mj_step`` this way needs the Euler integrator (set by
+``sim/world.py``).
+
+Scripted flight (``command=None``): the ego follows its nominal path (set-points integrated exactly) with a
+velocity command of ``v_nominal + K_pos·(p_nominal − p)``, the nominal yaw and a reference acceleration (the nominal
+velocity's central difference over ±0.3 s), so it stays close to the path that the encounters are defined against
+(at constant velocity exactly; through a 0 → 8 m/s step it lags by at most ≈ 4 m and is back within 0.2 m
+≈ 6 s after the step). It starts in trimmed flight at the nominal velocity of ``t = 0``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+from detector.errors import DependencyMissing
+from detector.types import CameraIntrinsics, ImuSample
+from scenarios.schema import Scenario
+from sim.controller import QuadrotorController
+from sim.models import QUADROTOR
+from sim.trajectories import heading_quat_wxyz
+from sim.types import EgoState, IntruderState, SimStep, VelocityCommand
+from sim.world import World, build_world, check_rates
+
+PATH_POSITION_GAIN_PER_S = 1.0  # scripted flight: velocity correction per metre of position error
+PATH_CORRECTION_LIMIT_MPS = 5.0
+ACCEL_FF_HALF_WINDOW_S = 0.3
+
+
+def _generator(ss: np.random.SeedSequence) -> np.random.Generator:
+    return np.random.Generator(np.random.PCG64(ss))
+
+
+class Simulation:
+    """One scenario run. ``step_frame`` advances to the next camera time and returns a ``SimStep``.
+
+    ``seed`` (default ``scenario.seed``) drives every random draw: terrain, structures, wandering, flock offsets,
+    IMU noise and camera noise (independent ``SeedSequence`` streams, see ``sim.world.SeedStreams``).
+    ``render=False`` skips the images (frames carry ground-truth geometry only) for fast physics-only runs.
+    """
+
+    def __init__(self, scenario: Scenario, *, seed: int | None = None, render: bool = True):
+        self.scenario = scenario
+        self.render = bool(render)
+        divs = check_rates(scenario)
+        self._div_control = divs["timing.control_hz"]
+        self._div_imu = divs["ego.imu.rate_hz"]
+        self._div_camera = divs["ego.camera.rate_hz"]
+        self.physics_hz = float(scenario.timing.physics_hz)
+        self.world: World = build_world(scenario, seed)
+        self.seed = self.world.seed
+        self.model = self.world.model
+        self.data = mujoco.MjData(self.model)
+        self.camera_period_s = self._div_camera / self.physics_hz
+        self.n_frames = int(math.floor(scenario.duration_s / self.camera_period_s + 1e-9)) + 1
+
+        ego = scenario.ego
+        self.controller = QuadrotorController(QUADROTOR, ego.mass_kg, scenario.timing.control_hz,
+                                              yaw_rad=math.radians(ego.start_yaw_deg))
+        self._qadr = self.world.ego_qpos_adr
+        self._vadr = self.world.ego_dof_adr
+        self._ego = self.world.ego_body_id
+        self._act_ids = np.array(self.world.actuator_ids)
+        self._gyro_adr = int(self.model.sensor("imu_gyro").adr[0])
+        self._accel_adr = int(self.model.sensor("imu_accel").adr[0])
+        self._intruder_yaw = [0.0] * len(self.world.intruders)
+        self._init_state()
+
+        try:
+            from sim.camera import EgoCamera
+            from sim.imu import ImuModel
+        except ImportError as exc:  # the sensors layer is a separate module of this package
+            raise DependencyMissing(f"sim.Simulation needs sim.camera and sim.imu: {exc}") from exc
+        streams = self.world.streams
+        self._imu = ImuModel(ego.imu, _generator(streams.imu))
+        self._camera = EgoCamera(self.model, self.data, "ego_cam", ego.camera, dict(self.world.object_ids_by_body),
+                                 _generator(streams.camera))
+        self.intrinsics: CameraIntrinsics = self._camera.intrinsics
+        self._tick = 0
+        self._frame_index = -1
+        self._closed = False
+        self._pending_imu: list[ImuSample] = []
+
+    # ----------------------------------------------------------------------------------------------------------
+    def _init_state(self) -> None:
+        """Start in trimmed flight on the nominal path at t = 0: position, velocity, attitude, motor thrusts."""
+        d, m = self.data, self.model
+        p0, v0 = self.world.nominal.state(0.0)
+        yaw0, _ = self.world.nominal.yaw(0.0)
+        q0, thrust0 = self.controller.trim(v0, yaw0)
+        d.qpos[self._qadr:self._qadr + 3] = p0
+        d.qpos[self._qadr + 3:self._qadr + 7] = q0
+        d.qvel[self._vadr:self._vadr + 3] = v0
+        d.qvel[self._vadr + 3:self._vadr + 6] = 0.0
+        for k, a in enumerate(self._act_ids):
+            d.ctrl[a] = thrust0[k]
+            d.act[m.actuator_actadr[a]] = thrust0[k]
+        self._set_intruders(0.0)
+        mujoco.mj_forward(m, d)
+
+    def _set_intruders(self, t_s: float) -> None:
+        d = self.data
+        for k, body in enumerate(self.world.intruders):
+            p, v = body.member.trajectory.state(t_s)
+            q, self._intruder_yaw[k] = heading_quat_wxyz(v, self._intruder_yaw[k])
+            d.mocap_pos[body.mocap_id] = p
+            d.mocap_quat[body.mocap_id] = q
+        self.world.parts.apply(d.qpos, d.qvel, t_s)
+
+    def _scripted_command(self, t_s: float) -> tuple[VelocityCommand, float, np.ndarray]:
+        p_nom, v_nom = self.world.nominal.state(t_s)
+        # Reference acceleration: the nominal velocity's central difference over ±ACCEL_FF_HALF_WINDOW_S. The nominal
+        # path changes velocity in steps; this spreads each step over a short window, so the vehicle starts to
+        # accelerate a little before it and lags the path less.
+        nom = self.world.nominal
+        h = ACCEL_FF_HALF_WINDOW_S
+        a_ff = (nom.state(t_s + h)[1] - nom.state(max(t_s - h, 0.0))[1]) / (t_s + h - max(t_s - h, 0.0))
+        yaw_nom, rate_nom = self.world.nominal.yaw(t_s)
+        corr = PATH_POSITION_GAIN_PER_S * (p_nom - self.data.qpos[self._qadr:self._qadr + 3])
+        n = float(np.linalg.norm(corr))
+        if n > PATH_CORRECTION_LIMIT_MPS:
+            corr *= PATH_CORRECTION_LIMIT_MPS / n
+        return VelocityCommand(v_nom + corr, rate_nom), yaw_nom, a_ff
+
+    def _ego_state(self, t_s: float) -> EgoState:
+        d = self.data
+        return EgoState(
+            t_s=t_s,
+            position_m=d.qpos[self._qadr:self._qadr + 3].copy(),
+            velocity_mps=d.qvel[self._vadr:self._vadr + 3].copy(),
+            quat_wxyz=d.qpos[self._qadr + 3:self._qadr + 7].copy(),
+            body_rates_radps=d.qvel[self._vadr + 3:self._vadr + 6].copy(),
+        )
+
+    def intruder_states(self, t_s: float) -> tuple[IntruderState, ...]:
+        """True intruder states at ``t_s`` (from their trajectories), object-id order."""
+        out = []
+        for body in self.world.intruders:
+            p, v = body.member.trajectory.state(t_s)
+            out.append(IntruderState(body.member.object_id, body.kind, p, v))
+        return tuple(out)
+
+    def _run_tick(self, command: VelocityCommand | None, capture_index: int | None) -> SimStep | None:
+        m, d, i = self.model, self.data, self._tick
+        t_s = i / self.physics_hz
+        control_tick = i % self._div_control == 0
+        if control_tick or capture_index is not None:
+            self._set_intruders(t_s)
+        d.xfrc_applied[self._ego, :3] = QUADROTOR.drag_force_n(d.qvel[self._vadr:self._vadr + 3])
+        mujoco.mj_step1(m, d)
+        if control_tick:
+            qv = d.qvel
+            if command is None:
+                cmd, yaw_sp, a_ff = self._scripted_command(t_s)
+            else:
+                cmd, yaw_sp, a_ff = command, None, None
+            thrust = self.controller.update(qv[self._vadr:self._vadr + 3], d.qpos[self._qadr + 3:self._qadr + 7],
+                                            qv[self._vadr + 3:self._vadr + 6], cmd, yaw_setpoint_rad=yaw_sp,
+                                            accel_feedforward_mps2=a_ff)
+            d.ctrl[self._act_ids] = thrust
+        result = None
+        if capture_index is not None:
+            ego = self._ego_state(t_s)
+            frame = self._camera.capture(capture_index, t_s, render=self.render)
+            result = (frame, ego, self.intruder_states(t_s))
+        mujoco.mj_step2(m, d)
+        if i % self._div_imu == 0:
+            gyro = d.sensordata[self._gyro_adr:self._gyro_adr + 3].copy()
+            accel = d.sensordata[self._accel_adr:self._accel_adr + 3].copy()
+            self._pending_imu.append(self._imu.sample(t_s, gyro, accel))
+        self._tick += 1
+        if result is None:
+            return None
+        frame, ego, intruders = result
+        return SimStep(frame=frame, imu=(), ego=ego, intruders=intruders)
+
+    # ----------------------------------------------------------------------------------------------------------
+    @property
+    def t_s(self) -> float:
+        """Time of the last delivered frame (s); -inf before the first ``step_frame``."""
+        return self._frame_index * self.camera_period_s if self._frame_index >= 0 else float("-inf")
+
+    @property
+    def frame_index(self) -> int:
+        """Index of the last delivered frame (-1 before the first)."""
+        return self._frame_index
+
+    def step_frame(self, command: VelocityCommand | None = None) -> SimStep:
+        """Advance to the next camera time and return its frame, the IMU samples since the previous frame and the
+        true states. The first call returns frame 0 at t = 0. ``command`` (world velocity + yaw rate) is held over
+        the whole interval; ``None`` flies the scenario's scripted path."""
+        if self._closed:
+            raise RuntimeError("Simulation.step_frame: the simulation is closed")
+        if command is not None and not isinstance(command, VelocityCommand):
+            raise TypeError(f"Simulation.step_frame: command: expected VelocityCommand or None, found "
+                            f"{type(command).__name__}")
+        k = self._frame_index + 1
+        last_tick = k * self._div_camera
+        step = None
+        while self._tick <= last_tick:
+            out = self._run_tick(command, k if self._tick == last_tick else None)
+            if out is not None:
+                step = out
+        assert step is not None
+        imu, self._pending_imu = tuple(self._pending_imu), []
+        self._frame_index = k
+        return SimStep(frame=step.frame, imu=imu, ego=step.ego, intruders=step.intruders)
+
+    def warnings(self) -> dict[str, int]:
+        """MuJoCo warning counters that are non-zero (name → count); empty when the run is clean."""
+        out = {}
+        for i in range(len(self.data.warning)):
+            n = int(self.data.warning[i].number)
+            if n:
+                out[mujoco.mjtWarning(i).name] = n
+        return out
+
+    def close(self) -> None:
+        """Release the renderer; idempotent."""
+        if getattr(self, "_closed", True):
+            return
+        self._closed = True
+        self._camera.close()
+
+    def __enter__(self) -> Simulation:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __del__(self) -> None:  # best effort: GL contexts must not outlive the process silently
+        try:
+            self.close()
+        except Exception:
+            pass

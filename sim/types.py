@@ -1,0 +1,93 @@
+"""Types the simulator hands across layers (see docs/contracts/sim_api.md). Frozen dataclasses, units in names.
+
+World frame: z up, metres (MuJoCo's). Body frame: x forward, y left, z up. Quaternions are (w, x, y, z),
+rotating body vectors into the world frame (MuJoCo's convention).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from detector.types import CameraFrame, ImuSample, IntruderKind
+
+
+def _vec(name: str, value: object, n: int) -> np.ndarray:
+    """A read-only float64 copy of ``value`` with shape (n,), or ValueError naming the field."""
+    arr = np.array(value, dtype=float).reshape(-1)
+    if arr.shape != (n,) or not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name}: expected {n} finite numbers, found {value!r}")
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True)
+class VelocityCommand:
+    """Set-point for the ego's controller: world-frame velocity (m/s, shape (3,)) and yaw rate (rad/s)."""
+
+    velocity_mps: np.ndarray
+    yaw_rate_radps: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "velocity_mps", _vec("VelocityCommand.velocity_mps", self.velocity_mps, 3))
+        if not np.isfinite(self.yaw_rate_radps):
+            raise ValueError(f"VelocityCommand.yaw_rate_radps: expected a finite number, found {self.yaw_rate_radps!r}")
+        object.__setattr__(self, "yaw_rate_radps", float(self.yaw_rate_radps))
+
+
+@dataclass(frozen=True)
+class EgoState:
+    """True ego state at ``t_s``: position (m, world), velocity (m/s, world), attitude quaternion (w, x, y, z,
+    body→world) and body rates (rad/s, body frame), each a (3,) or (4,) float array."""
+
+    t_s: float
+    position_m: np.ndarray
+    velocity_mps: np.ndarray
+    quat_wxyz: np.ndarray
+    body_rates_radps: np.ndarray
+
+    def rotation_world_from_body(self) -> np.ndarray:
+        """3×3 rotation matrix mapping body-frame vectors to the world frame."""
+        w, x, y, z = self.quat_wxyz
+        return np.array(
+            [
+                [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+            ]
+        )
+
+    def euler_rpy_rad(self) -> tuple[float, float, float]:
+        """(roll, pitch, yaw) in radians, ZYX convention. Positive pitch is nose *down* (rotation about body +y,
+        which with y left tilts +x towards -z)."""
+        r = self.rotation_world_from_body()
+        yaw = float(np.arctan2(r[1, 0], r[0, 0]))
+        pitch = float(np.arcsin(np.clip(-r[2, 0], -1.0, 1.0)))
+        roll = float(np.arctan2(r[2, 1], r[2, 2]))
+        return roll, pitch, yaw
+
+
+@dataclass(frozen=True)
+class IntruderState:
+    """True state of one intruder at the step time: id (as in the instance mask), kind, position (m) and
+    velocity (m/s), both (3,) world frame."""
+
+    object_id: int
+    kind: IntruderKind
+    position_m: np.ndarray
+    velocity_mps: np.ndarray
+
+
+@dataclass(frozen=True)
+class SimStep:
+    """What one ``Simulation.step_frame`` returns.
+
+    ``imu``: the IMU samples with ``frame_{n-1}.t_s < t_s <= frame_n.t_s`` in time order (frame 0: the sample at
+    t = 0). ``ego`` and ``intruders`` are the true states at ``frame.t_s``.
+    """
+
+    frame: CameraFrame
+    imu: tuple[ImuSample, ...]
+    ego: EgoState
+    intruders: tuple[IntruderState, ...]

@@ -1,0 +1,727 @@
+"""Build the MuJoCo world of a scenario with ``mujoco.MjSpec``: terrain, sky, structures, ego quadrotor, intruders.
+
+Names other modules rely on (docs/contracts/sim_api.md): body ``ego`` with camera ``ego_cam``, site ``imu`` and the
+sensors ``imu_gyro`` / ``imu_accel``; actuators ``motor_0..3`` (thrust, N, motor order of
+``QuadrotorParams.rotor_positions_m``); intruder root bodies ``intruder_<id>`` (id >= 1, declaration order, flock
+members consecutive) with their parts as child bodies.
+
+Rendering choices, and why:
+* The ego's own geoms are in geom group 3, which MuJoCo's default ``mjvOption`` does not draw: the forward camera
+  must not see its own airframe (a real one is mounted with the props out of view).
+* Shadows and multisampling are off unless the scenario's camera asks for them: on Mesa's software EGL they cost
+  4–6× in frame rate, and the camera model supplies the anti-aliasing (supersampling) instead.
+* The ground texture is generated in numpy (periodic by construction, so its repetition over the ground plane has no
+  seams) at ``GROUND_M_PER_PX`` metres per texel: fine enough that ego-motion is visible from 30 m altitude with a
+  640×480 / 70° camera (≈ 0.1 m per image pixel at 50 m range).
+* Nothing collides with the intruders (contype = conaffinity = 0): the closed loop measures separation geometrically,
+  and a contact would let a kinematic intruder kick the ego.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass, field
+
+import cv2
+import mujoco
+import numpy as np
+
+from detector.errors import ScenarioError
+from detector.types import IntruderKind
+from scenarios.schema import CameraConfig, IntruderSpec, Scenario, StructuresConfig
+from sim.models import QUADROTOR, UAV_INTRUDER, bird_params
+from sim.trajectories import IntruderMember, NominalPath, build_trajectories
+
+GROUND_M_PER_PX = 0.10  # ground texture resolution, metres per texel
+SKY_FACE_PX = 256  # skybox face resolution
+EGO_GEOM_GROUP = 3  # hidden by MuJoCo's default visual options (groups 0–2 are drawn)
+STRUCTURE_CLEARANCE_M = 25.0  # no structure within this horizontal distance of the ego's nominal path
+MAP_EXTENT_M = 100.0  # model.stat.extent: the unit of znear/zfar below
+ZNEAR_M, ZFAR_M = 0.05, 4000.0
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Seeds
+# --------------------------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class SeedStreams:
+    """Independent random streams derived from one scenario seed (numpy ``SeedSequence.spawn``).
+
+    Adding a stream at the end never changes the draws of the existing ones.
+    """
+
+    texture: np.random.SeedSequence
+    sky: np.random.SeedSequence
+    structures: np.random.SeedSequence
+    intruders: tuple[np.random.SeedSequence, ...]  # one per IntruderSpec, declaration order
+    imu: np.random.SeedSequence
+    camera: np.random.SeedSequence
+
+    @staticmethod
+    def from_seed(seed: int, n_intruders: int) -> SeedStreams:
+        texture, sky, structures, intruders, imu, camera = np.random.SeedSequence(int(seed)).spawn(6)
+        return SeedStreams(texture, sky, structures, tuple(intruders.spawn(n_intruders)), imu, camera)
+
+
+def _rng(ss: np.random.SeedSequence) -> np.random.Generator:
+    return np.random.Generator(np.random.PCG64(ss))
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Procedural textures
+# --------------------------------------------------------------------------------------------------------------
+def periodic_noise(rng: np.random.Generator, size_px: int, wavelength_px: float, *, octaves: int = 1,
+                   persistence: float = 0.5) -> np.ndarray:
+    """Band-limited periodic noise, (size_px, size_px) float32 of zero mean and unit std.
+
+    Built in the Fourier domain (white noise × a log-normal ring around 1/wavelength per octave), so it tiles without
+    seams. Octave k has wavelength ``wavelength_px / 2**k`` and relative amplitude ``persistence**k``.
+    """
+    out = noise_bands(rng, size_px, [(wavelength_px / 2.0**k, persistence**k) for k in range(octaves)])
+    return out / max(float(out.std()), 1e-12)
+
+
+def noise_bands(rng: np.random.Generator, size_px: int, bands: list[tuple[float, float]]) -> np.ndarray:
+    """Sum of periodic noise bands ``(wavelength_px, std)``, (size_px, size_px) float32, from one FFT pair.
+
+    Each band's filter is normalised to unit energy, so band k contributes a std of about ``bands[k][1]``
+    (disjoint bands of white noise are independent); the sum is returned with zero mean and std = √Σ std².
+    """
+    n = int(size_px)
+    spec = np.fft.rfft2(rng.standard_normal((n, n), dtype=np.float32))
+    fy = np.fft.fftfreq(n).astype(np.float32)[:, None]
+    fx = np.fft.rfftfreq(n).astype(np.float32)[None, :]
+    logf = np.log(np.maximum(np.sqrt(fx * fx + fy * fy), 1e-9))
+    weight = np.full(fx.shape, 2.0, np.float32)  # rfft keeps half the spectrum: interior columns count twice
+    weight[:, 0] = 1.0
+    if n % 2 == 0:
+        weight[:, -1] = 1.0
+    gain = np.zeros(logf.shape, np.float32)
+    for wavelength_px, std in bands:
+        ring = np.exp(-0.5 * ((logf - np.log(1.0 / wavelength_px)) / 0.5) ** 2).astype(np.float32)
+        energy = float(np.sum(weight * ring * ring))
+        gain += (std * n / np.sqrt(max(energy, 1e-12))) * ring
+    out = np.fft.irfft2(spec * gain, s=(n, n)).astype(np.float32)
+    out -= out.mean()
+    return out
+
+
+def _periodic_noise_1d(rng: np.random.Generator, n: int, wavelength_px: float) -> np.ndarray:
+    """1-D periodic low-pass noise of length ``n``, zero mean, unit std (float32)."""
+    spec = np.fft.rfft(rng.standard_normal(n))
+    f = np.fft.rfftfreq(n)
+    out = np.fft.irfft(spec * np.exp(-0.5 * (f * wavelength_px) ** 2), n=n)
+    out -= out.mean()
+    return (out / max(float(out.std()), 1e-12)).astype(np.float32)
+
+
+_FIELD_PALETTE = np.array(
+    [
+        (0.36, 0.50, 0.20),  # pasture
+        (0.45, 0.58, 0.25),  # young crop
+        (0.30, 0.42, 0.17),  # dark grass
+        (0.70, 0.64, 0.36),  # ripe wheat
+        (0.78, 0.72, 0.45),  # stubble
+        (0.48, 0.38, 0.26),  # ploughed soil
+        (0.56, 0.46, 0.32),  # dry soil
+        (0.58, 0.62, 0.30),  # rapeseed / hay
+        (0.24, 0.33, 0.16),  # woodland
+    ],
+    dtype=np.float32,
+)
+
+
+@functools.lru_cache(maxsize=4)
+def _ground_texture_cached(entropy: int, spawn_key: tuple[int, ...], size_px: int) -> bytes:
+    rng = _rng(np.random.SeedSequence(entropy, spawn_key=spawn_key))
+    return ground_texture(rng, size_px).tobytes()
+
+
+def ground_texture(rng: np.random.Generator, size_px: int) -> np.ndarray:
+    """Farmland seen from above, (size_px, size_px, 3) uint8 RGB, periodic (tiles seamlessly).
+
+    Layers: fields (a warped periodic Voronoi partition, ≈ 60 m cells, one crop colour each with ploughing stripes of
+    random direction and 1–3 m pitch), hedgerows along field borders, a grid of roads and farm tracks, scattered trees
+    and bushes, and brightness noise at 40 m, 8 m, 1.5 m and 0.4 m scales plus texel grain.
+    """
+    n = int(size_px)
+    m_per_px = GROUND_M_PER_PX
+    tile_m = n * m_per_px
+    # Fields: Voronoi cells on a torus, computed at 1/4 resolution, upsampled (labels, nearest) and median-filtered
+    # so that the borders are not staircases.
+    low = max(n // 4, 16)
+    n_cells = min(max(int(round((tile_m / 60.0) ** 2)), 4), 255)
+    seeds = rng.uniform(0, 1, (n_cells, 2)).astype(np.float32)
+    yy, xx = np.meshgrid((np.arange(low) + 0.5) / low, (np.arange(low) + 0.5) / low, indexing="ij")
+    # Domain warp: borders meander on a ~100 m scale by ~6 m (std), in tile units.
+    warp_px = min(max(100.0 * low / tile_m, 4.0), low / 2.0)
+    wx = periodic_noise(rng, low, warp_px) * (6.0 / tile_m)
+    wy = periodic_noise(rng, low, warp_px) * (6.0 / tile_m)
+    px, py = (xx + wx) % 1.0, (yy + wy) % 1.0
+    best = np.full((low, low), np.inf, np.float32)
+    label_low = np.zeros((low, low), np.int32)
+    for i, (sx, sy) in enumerate(seeds):
+        dx = np.abs(px - sx)
+        dy = np.abs(py - sy)
+        d = np.minimum(dx, 1 - dx) ** 2 + np.minimum(dy, 1 - dy) ** 2
+        closer = d < best
+        best[closer] = d[closer]
+        label_low[closer] = i
+    label = cv2.resize(label_low.astype(np.uint8), (n, n), interpolation=cv2.INTER_NEAREST)
+    label = cv2.medianBlur(np.pad(label, 3, mode="wrap"), 7)[3:-3, 3:-3].astype(np.int32)  # wrap: stays periodic
+
+    field_colour = _FIELD_PALETTE[rng.integers(0, len(_FIELD_PALETTE), n_cells)]
+    field_colour *= rng.uniform(0.85, 1.15, (n_cells, 1)).astype(np.float32)
+    img = field_colour[label]  # (n, n, 3)
+
+    # Ploughing / crop-row stripes: per field a direction and a 1–3 m pitch. The wave vector is rounded to whole
+    # waves per tile so that the stripes, too, are periodic over the tile.
+    xx_px = np.arange(n, dtype=np.float32)[None, :]
+    yy_px = np.arange(n, dtype=np.float32)[:, None]
+    theta = rng.uniform(0, np.pi, n_cells)
+    waves = tile_m / rng.uniform(1.0, 3.0, n_cells)
+    kx = np.round(waves * np.cos(theta)).astype(np.float32)
+    ky = np.round(waves * np.sin(theta)).astype(np.float32)
+    strength = rng.uniform(0.03, 0.14, n_cells).astype(np.float32)
+    strength[rng.uniform(size=n_cells) < 0.25] = 0.0  # some fields unploughed (pasture)
+    stripe = strength[label] * np.sin((2 * np.pi / n) * (kx[label] * xx_px + ky[label] * yy_px))
+
+    # Hedgerows: dark green, ≈ 1.2 m wide, along the borders of some fields.
+    edge = (label != np.roll(label, 1, axis=0)) | (label != np.roll(label, 1, axis=1))
+    hedge = rng.uniform(size=n_cells) < 0.6
+    edge &= hedge[label]
+    k = max(int(round(1.2 / m_per_px)), 1) | 1
+    pad = k // 2 + 1
+    border = cv2.dilate(np.pad(edge.astype(np.uint8), pad, mode="wrap"),
+                        cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))[pad:-pad, pad:-pad].astype(bool)
+    hedge_col = np.array([0.17, 0.25, 0.10], np.float32)
+    img[border] = hedge_col * rng.uniform(0.8, 1.2, (int(border.sum()), 1)).astype(np.float32)
+
+    # Noise at several scales (multiplicative brightness), periodic.
+    bands = [(w_m / m_per_px, amp) for w_m, amp in ((40.0, 0.10), (8.0, 0.08), (1.5, 0.07), (0.4, 0.06))]
+    lum = (1.0 + stripe) * (1.0 + noise_bands(rng, n, [b for b in bands if b[0] >= 2.0]))
+    # Texel-level grain (grass tufts, clods): white, so it is periodic too.
+    lum *= 1.0 + 0.05 * rng.standard_normal((n, n), dtype=np.float32)
+    img *= lum[..., None]  # one pass over the RGB image for all the brightness layers
+
+    # Scattered trees and bushes (dark round blobs), wrapped around the tile edges.
+    canvas = np.ascontiguousarray(img)
+    n_trees = int(tile_m * tile_m / 400.0)
+    for _ in range(n_trees):
+        cx, cy = rng.uniform(0, n, 2)
+        r_px = max(int(rng.uniform(1.5, 4.0) / m_per_px), 1)
+        col = np.array([0.13, 0.22, 0.09]) * rng.uniform(0.7, 1.3)
+        lit = tuple(float(c) for c in col * 1.45)
+        dark = tuple(float(c) for c in col)
+        r_lit = max(int(r_px * 0.6), 1)
+        off = int(round(r_px * 0.25))  # lighter, off-centre crown top: the sun-lit side
+        for ox in (-n, 0, n):
+            for oy in (-n, 0, n):
+                x, y = int(cx + ox), int(cy + oy)
+                if -r_px <= x < n + r_px and -r_px <= y < n + r_px:
+                    cv2.circle(canvas, (x, y), r_px, dark, -1, lineType=cv2.LINE_AA)
+                    cv2.circle(canvas, (x - off, y - off), r_lit, lit, -1, lineType=cv2.LINE_AA)
+
+    # Roads: axis-aligned (periodic by construction) asphalt roads and dirt tracks with lighter shoulders.
+    shoulder_rgb = np.array([0.62, 0.60, 0.52], np.float32)
+
+    def road(horizontal: bool, width_m: float, colour: tuple[float, float, float]) -> None:
+        half = max(width_m / m_per_px / 2.0, 1.0)
+        # Keep roads and their shoulders off the tile's edge: a road along the seam would be cut by it.
+        at_px = rng.uniform(half + 4, n - half - 4)
+        lo, hi = int(at_px - half), int(at_px + half) + 1
+        idx = np.arange(lo, hi) % n
+        shoulder = np.concatenate([np.arange(lo - 2, lo), np.arange(hi, hi + 2)]) % n
+        # Surface wear varies along the road (so motion along it is visible too).
+        tone = 1.0 + 0.06 * _periodic_noise_1d(rng, n, 12.0 / m_per_px)
+        surface = np.array(colour, np.float32)[None, :] * tone[:, None]  # (n, 3) along the road
+        view = canvas if horizontal else canvas.transpose(1, 0, 2)  # rows of `view` run across the road
+        view[idx, :, :] = surface[None, :, :]
+        view[shoulder, :, :] = view[shoulder, :, :] * 0.4 + 0.6 * shoulder_rgb
+
+    n_roads = max(int(tile_m / 250.0), 1)
+    for horizontal in (True, False):
+        for _ in range(n_roads):
+            road(horizontal, rng.uniform(5.0, 7.0), (0.33, 0.33, 0.34))
+        for _ in range(n_roads + 1):
+            road(horizontal, rng.uniform(2.5, 3.5), (0.55, 0.47, 0.36))
+    return np.clip(canvas * 255.0, 0, 255).astype(np.uint8)
+
+
+def _cube_face_directions(face_px: int) -> np.ndarray:
+    """Unit view directions (world, z up) of every texel of a MuJoCo skybox, (6·face_px, face_px, 3).
+
+    MuJoCo stores cube faces in OpenGL order (+X, −X, +Y, −Y, +Z, −Z) and draws the skybox rotated so that GL's +Y is
+    the world's +Z: world = (gx, −gz, gy). Checked by rendering a direction-coded sky (tests/test_world.py).
+    """
+    s = (np.arange(face_px) + 0.5) / face_px * 2 - 1
+    sc, tc = np.meshgrid(s, s)
+    one = np.ones_like(sc)
+    faces = [(one, -tc, -sc), (-one, -tc, sc), (sc, one, tc), (sc, -one, -tc), (sc, -tc, one), (-sc, -tc, -one)]
+    out = []
+    for gx, gy, gz in faces:
+        d = np.stack([gx, -gz, gy], -1)
+        out.append(d / np.linalg.norm(d, axis=-1, keepdims=True))
+    return np.concatenate(out, 0).astype(np.float32)
+
+
+HORIZON_RGB = np.array([0.80, 0.86, 0.92], np.float32)
+ZENITH_RGB = np.array([0.26, 0.46, 0.80], np.float32)
+DISTANT_GROUND_RGB = np.array([0.52, 0.58, 0.50], np.float32)
+
+
+def sky_texture(rng: np.random.Generator, face_px: int, clouds: bool) -> np.ndarray:
+    """Skybox texture, (6·face_px, face_px, 3) uint8: zenith-to-horizon gradient, hazy distant ground below the
+    horizon, and (``clouds``) cumulus-like clouds projected from a flat cloud layer, thinning towards the horizon."""
+    d = _cube_face_directions(face_px)
+    el = d[..., 2]
+    t = np.clip(el, 0, 1) ** 0.55
+    img = HORIZON_RGB * (1 - t[..., None]) + ZENITH_RGB * t[..., None]
+    below = el < 0
+    g = np.clip(-el * 8, 0, 1)[..., None]
+    img = np.where(below[..., None], HORIZON_RGB * (1 - g) + DISTANT_GROUND_RGB * g, img)
+    if clouds:
+        n = 512
+        base = periodic_noise(rng, n, 160.0, octaves=4, persistence=0.5)
+        # Cloud layer at unit height: a direction (x, y, z) hits it at (x/z, y/z); 0.6 layer units per noise tile.
+        z = np.maximum(el, 1e-3)
+        u = (d[..., 0] / z * (n / 2.5)) % n
+        v = (d[..., 1] / z * (n / 2.5)) % n
+        cov = cv2.remap(base, u.astype(np.float32), v.astype(np.float32), cv2.INTER_LINEAR,
+                        borderMode=cv2.BORDER_WRAP)
+        alpha = np.clip((cov - 0.6) / 0.9, 0, 1) * np.clip((el - 0.03) / 0.25, 0, 1)
+        shade = 0.92 + 0.08 * np.clip(1.5 - cov, -1, 1)
+        cloud_rgb = np.stack([shade, shade, shade * 1.02], -1)
+        img = img * (1 - alpha[..., None]) + cloud_rgb * alpha[..., None]
+    return np.clip(img * 255, 0, 255).astype(np.uint8)
+
+
+@functools.lru_cache(maxsize=4)
+def _sky_texture_cached(entropy: int, spawn_key: tuple[int, ...], face_px: int, clouds: bool) -> bytes:
+    return sky_texture(_rng(np.random.SeedSequence(entropy, spawn_key=spawn_key)), face_px, clouds).tobytes()
+
+
+# --------------------------------------------------------------------------------------------------------------
+# World description returned to the simulation
+# --------------------------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class PartMotion:
+    """Kinematic motion of the intruders' hinge joints (rotors, wings), one entry per joint, all (n,) arrays:
+    ``angle(t) = offset + amplitude·sin(omega·t + phase) + rate·t`` (rad; rad/s for ``omega`` and ``rate``)."""
+
+    qpos_adr: np.ndarray
+    dof_adr: np.ndarray
+    offset_rad: np.ndarray
+    amplitude_rad: np.ndarray
+    omega_radps: np.ndarray
+    phase_rad: np.ndarray
+    rate_radps: np.ndarray
+
+    def apply(self, qpos: np.ndarray, qvel: np.ndarray, t_s: float) -> None:
+        """Write the joint angles and rates at ``t_s`` into ``qpos``/``qvel`` (MjData arrays, in place)."""
+        if len(self.qpos_adr) == 0:
+            return
+        arg = self.omega_radps * t_s + self.phase_rad
+        spin = np.mod(self.rate_radps * t_s, 2 * np.pi)  # keep spinning rotors' angles small for precision
+        qpos[self.qpos_adr] = self.offset_rad + self.amplitude_rad * np.sin(arg) + spin
+        qvel[self.dof_adr] = self.amplitude_rad * self.omega_radps * np.cos(arg) + self.rate_radps
+
+
+@dataclass(frozen=True)
+class IntruderBody:
+    """A built intruder: its member (id, spec, trajectory), root body id and mocap index."""
+
+    member: IntruderMember
+    kind: IntruderKind
+    body_id: int
+    mocap_id: int
+
+
+@dataclass(frozen=True)
+class World:
+    """A compiled scenario world. ``model`` is the MjModel; the rest index into it."""
+
+    scenario: Scenario
+    seed: int
+    streams: SeedStreams
+    spec: mujoco.MjSpec
+    model: mujoco.MjModel
+    nominal: NominalPath
+    ego_body_id: int
+    ego_qpos_adr: int  # free joint: qpos[adr:adr+3] position, [adr+3:adr+7] quaternion
+    ego_dof_adr: int  # qvel[adr:adr+3] world linear velocity, [adr+3:adr+6] body angular velocity
+    actuator_ids: tuple[int, ...]
+    intruders: tuple[IntruderBody, ...]
+    parts: PartMotion
+    object_ids_by_body: dict[int, tuple[int, IntruderKind]] = field(default_factory=dict)
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Builders
+# --------------------------------------------------------------------------------------------------------------
+_G = mujoco.mjtGeom
+
+
+def camera_fovy_deg(cam: CameraConfig) -> float:
+    """MuJoCo's vertical field of view (deg) for the scenario's horizontal one and aspect ratio (square pixels)."""
+    half_h = math.radians(cam.hfov_deg) / 2
+    return math.degrees(2 * math.atan(math.tan(half_h) * cam.height_px / cam.width_px))
+
+
+def camera_quat_in_body(tilt_deg: float) -> np.ndarray:
+    """Orientation (w, x, y, z) of the camera in the body frame.
+
+    A MuJoCo camera looks along its −z with +y up and +x right. We want the optical axis along body +x pitched up by
+    ``tilt_deg``, image right = body −y, image up = the body's up direction tilted back by the same angle.
+    """
+    t = math.radians(tilt_deg)
+    x_cam = np.array([0.0, -1.0, 0.0])
+    z_cam = -np.array([math.cos(t), 0.0, math.sin(t)])
+    y_cam = np.cross(z_cam, x_cam)
+    rot = np.column_stack([x_cam, y_cam, z_cam])
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, rot.reshape(-1))
+    return q
+
+
+def _add_visual_settings(spec: mujoco.MjSpec, cam: CameraConfig) -> None:
+    vis = spec.visual
+    vis.quality.shadowsize = 4096 if cam.shadows else 0
+    vis.quality.offsamples = 4 if cam.multisample else 0
+    ss = max(int(cam.model.supersample), 1)
+    vis.global_.offwidth = int(cam.width_px) * ss
+    vis.global_.offheight = int(cam.height_px) * ss
+    spec.stat.extent = MAP_EXTENT_M
+    spec.stat.center = [0.0, 0.0, 0.0]
+    vis.map.znear = ZNEAR_M / MAP_EXTENT_M
+    vis.map.zfar = ZFAR_M / MAP_EXTENT_M
+    vis.map.haze = 0.3
+    vis.rgba.haze = list(HORIZON_RGB) + [1.0]
+    # The headlight follows the camera; keep it dim so the sun gives the scene its shading.
+    vis.headlight.ambient = [0.25, 0.25, 0.25]
+    vis.headlight.diffuse = [0.15, 0.15, 0.15]
+    vis.headlight.specular = [0.0, 0.0, 0.0]
+
+
+def _add_terrain(spec: mujoco.MjSpec, scenario: Scenario, streams: SeedStreams) -> None:
+    wc = scenario.world
+    n_px = int(wc.texture_px)
+    if n_px < 64:
+        raise ScenarioError(scenario.source or f"<scenario {scenario.name}>", "world.texture_px", "an integer >= 64",
+                            scenario.world.texture_px)
+    tex = spec.add_texture(name="ground", type=mujoco.mjtTexture.mjTEXTURE_2D, width=n_px, height=n_px, nchannel=3)
+    tex.data = _ground_texture_cached(streams.texture.entropy, tuple(streams.texture.spawn_key), n_px)
+    mat = spec.add_material(name="ground")
+    mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "ground"
+    mat.texuniform = True
+    tile_m = n_px * GROUND_M_PER_PX
+    mat.texrepeat = [1.0 / tile_m, 1.0 / tile_m]  # with texuniform: repetitions per metre
+    mat.specular = 0.0
+    mat.shininess = 0.0
+    mat.reflectance = 0.0
+    half = float(wc.ground_size_m) / 2
+    spec.worldbody.add_geom(name="ground", type=_G.mjGEOM_PLANE, size=[half, half, half / 4], material="ground",
+                            contype=1, conaffinity=1, condim=3)
+
+    sky = spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX, width=SKY_FACE_PX,
+                           height=6 * SKY_FACE_PX, nchannel=3)
+    sky.data = _sky_texture_cached(streams.sky.entropy, tuple(streams.sky.spawn_key), SKY_FACE_PX, bool(wc.clouds))
+
+    # The sun: a directional light from the south-west, 50° up; shadows only if asked for.
+    el, az = math.radians(50), math.radians(225)
+    direction = -np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
+    spec.worldbody.add_light(name="sun", type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL, dir=direction.tolist(),
+                             pos=[0, 0, 500], diffuse=[0.75, 0.73, 0.68], ambient=[0.32, 0.33, 0.36],
+                             specular=[0.1, 0.1, 0.1], castshadow=bool(scenario.ego.camera.shadows))
+
+
+def _nominal_samples(nominal: NominalPath, duration_s: float) -> np.ndarray:
+    ts = np.linspace(0.0, max(duration_s, 0.0), max(int(duration_s * 2) + 2, 2))
+    return np.array([nominal.state(float(t))[0] for t in ts])
+
+
+def _add_structures(spec: mujoco.MjSpec, sc: StructuresConfig, rng: np.random.Generator, path_m: np.ndarray,
+                    ground_half_m: float) -> int:
+    """Trees, buildings and poles at seeded positions in the ``area_m`` square around the ego's nominal path, at
+    least ``STRUCTURE_CLEARANCE_M`` horizontally from it. Returns how many were placed."""
+    centre = 0.5 * (path_m[:, :2].min(0) + path_m[:, :2].max(0))
+    half = min(sc.area_m / 2, ground_half_m - 20.0)
+
+    def place() -> np.ndarray | None:
+        for _ in range(60):
+            p = centre + rng.uniform(-half, half, 2)
+            if np.min(np.hypot(*(path_m[:, :2] - p).T)) >= STRUCTURE_CLEARANCE_M:
+                return p
+        return None
+
+    wb = spec.worldbody
+    placed = 0
+    for i in range(int(sc.trees)):
+        p = place()
+        if p is None:
+            continue
+        h = rng.uniform(6.0, 16.0)
+        r_crown = h * rng.uniform(0.22, 0.32)
+        trunk_h = h - 1.6 * r_crown
+        green = np.array([0.16, 0.28, 0.11]) * rng.uniform(0.75, 1.25)
+        wb.add_geom(name=f"tree_{i}_trunk", type=_G.mjGEOM_CYLINDER, size=[0.12 + 0.02 * h, trunk_h / 2, 0],
+                    pos=[p[0], p[1], trunk_h / 2], rgba=[0.33, 0.24, 0.16, 1])
+        wb.add_geom(name=f"tree_{i}_crown", type=_G.mjGEOM_ELLIPSOID, size=[r_crown, r_crown, 1.1 * r_crown],
+                    pos=[p[0], p[1], trunk_h + r_crown * 0.9], rgba=list(green) + [1])
+        placed += 1
+    for i in range(int(sc.buildings)):
+        p = place()
+        if p is None:
+            continue
+        sx, sy, h = rng.uniform(4.0, 12.0), rng.uniform(4.0, 10.0), rng.uniform(4.0, 18.0)
+        yaw = rng.uniform(0, np.pi)
+        q = [math.cos(yaw / 2), 0, 0, math.sin(yaw / 2)]
+        wall = np.array([0.78, 0.74, 0.66]) * rng.uniform(0.7, 1.1)
+        roof = np.array([0.45, 0.22, 0.18]) * rng.uniform(0.7, 1.2)
+        wb.add_geom(name=f"building_{i}", type=_G.mjGEOM_BOX, size=[sx, sy, h / 2], pos=[p[0], p[1], h / 2],
+                    quat=q, rgba=list(wall) + [1])
+        wb.add_geom(name=f"building_{i}_roof", type=_G.mjGEOM_BOX, size=[sx + 0.3, sy + 0.3, 0.3],
+                    pos=[p[0], p[1], h + 0.3], quat=q, rgba=list(roof) + [1])
+        placed += 1
+    for i in range(int(sc.poles)):
+        p = place()
+        if p is None:
+            continue
+        h = rng.uniform(8.0, 14.0)
+        wb.add_geom(name=f"pole_{i}", type=_G.mjGEOM_CYLINDER, size=[0.14, h / 2, 0], pos=[p[0], p[1], h / 2],
+                    rgba=[0.42, 0.36, 0.30, 1])
+        wb.add_geom(name=f"pole_{i}_bar", type=_G.mjGEOM_BOX, size=[0.08, 1.0, 0.06], pos=[p[0], p[1], h - 0.5],
+                    rgba=[0.35, 0.30, 0.25, 1])
+        placed += 1
+    return placed
+
+
+def _add_ego(spec: mujoco.MjSpec, scenario: Scenario) -> None:
+    ego = scenario.ego
+    q = QUADROTOR
+    if not 0.2 <= ego.mass_kg <= 10.0:
+        raise ScenarioError(scenario.source or f"<scenario {scenario.name}>", "ego.mass_kg",
+                            "a take-off mass of 0.2..10 kg (the airframe model is a 450 mm class quadrotor)",
+                            ego.mass_kg)
+    yaw = math.radians(ego.start_yaw_deg)
+    body = spec.worldbody.add_body(name="ego", pos=list(ego.start_position_m),
+                                   quat=[math.cos(yaw / 2), 0, 0, math.sin(yaw / 2)])
+    body.add_freejoint(name="ego_free")
+    body.explicitinertial = True
+    body.mass = float(ego.mass_kg)
+    body.inertia = list(q.inertia_kgm2(ego.mass_kg))
+    body.ipos = [0, 0, 0]
+    hx, hy, hz = q.body_half_extent_m
+    common = dict(group=EGO_GEOM_GROUP, density=0.0, contype=0, conaffinity=0)
+    # One collision box around the whole airframe (with the ground and structures); the rest is visual only.
+    span = q.arm_length_m / math.sqrt(2) + q.rotor_radius_m
+    body.add_geom(name="ego_collision", type=_G.mjGEOM_BOX, size=[span, span, hz], group=EGO_GEOM_GROUP,
+                  density=0.0, contype=1, conaffinity=1, rgba=[0, 0, 0, 0])
+    body.add_geom(name="ego_body", type=_G.mjGEOM_BOX, size=[hx, hy, hz], rgba=[0.2, 0.2, 0.22, 1], **common)
+    thrust_max = q.max_thrust_per_motor_n(ego.mass_kg)
+    c = q.yaw_torque_per_thrust_m
+    for i, ((x, y), spin) in enumerate(zip(q.rotor_positions_m(), q.rotor_spin_signs(), strict=True)):
+        body.add_geom(name=f"ego_arm_{i}", type=_G.mjGEOM_CAPSULE, size=[0.012, 0, 0],
+                      fromto=[0, 0, 0, x, y, 0], rgba=[0.1, 0.1, 0.1, 1], **common)
+        body.add_geom(name=f"ego_prop_{i}", type=_G.mjGEOM_CYLINDER, size=[q.rotor_radius_m, 0.004, 0],
+                      pos=[x, y, 0.03], rgba=[0.3, 0.3, 0.3, 0.4], **common)
+        body.add_site(name=f"rotor_{i}", pos=[x, y, 0.03])
+        # Thrust along the rotor site's +z and the rotor's reaction torque about it: a CCW rotor (spin +1)
+        # pushes the airframe clockwise, so its torque is -c·T.
+        act = spec.add_actuator(name=f"motor_{i}", target=f"rotor_{i}", trntype=mujoco.mjtTrn.mjTRN_SITE)
+        act.gear = [0, 0, 1, 0, 0, -spin * c]
+        act.dyntype = mujoco.mjtDyn.mjDYN_FILTEREXACT
+        act.dynprm = [q.motor_time_constant_s] + [0.0] * 9
+        act.gaintype = mujoco.mjtGain.mjGAIN_FIXED
+        act.gainprm = [1.0] + [0.0] * 9
+        act.biastype = mujoco.mjtBias.mjBIAS_NONE
+        act.ctrllimited = True
+        act.ctrlrange = [0.0, thrust_max]
+        act.actlimited = True
+        act.actrange = [0.0, thrust_max]
+    # The IMU sits at the centre of mass, aligned with the body (no lever-arm accelerations).
+    body.add_site(name="imu", pos=[0, 0, 0])
+    spec.add_sensor(name="imu_gyro", type=mujoco.mjtSensor.mjSENS_GYRO, objtype=mujoco.mjtObj.mjOBJ_SITE,
+                    objname="imu")
+    spec.add_sensor(name="imu_accel", type=mujoco.mjtSensor.mjSENS_ACCELEROMETER, objtype=mujoco.mjtObj.mjOBJ_SITE,
+                    objname="imu")
+    cam = ego.camera
+    body.add_camera(name="ego_cam", pos=[hx + 0.02, 0, 0], quat=list(camera_quat_in_body(cam.tilt_deg)),
+                    fovy=camera_fovy_deg(cam))
+
+
+_NOCOLLIDE = dict(contype=0, conaffinity=0, density=0.0)
+
+
+def _part_body(parent: mujoco.MjsBody, name: str, pos: list[float], axis: list[float], mass_kg: float,
+               inertia: list[float]) -> mujoco.MjsBody:
+    """A kinematically driven child body on a hinge (angles written each step by PartMotion). Gravity compensated
+    so that between writes nothing drives the joint."""
+    b = parent.add_body(name=name, pos=pos)
+    b.explicitinertial = True
+    b.mass = mass_kg
+    b.inertia = inertia
+    b.gravcomp = 1.0
+    b.add_joint(name=f"{name}_hinge", type=mujoco.mjtJoint.mjJNT_HINGE, axis=axis, armature=1e-4)
+    return b
+
+
+def _add_uav_intruder(spec: mujoco.MjSpec, object_id: int, ispec: IntruderSpec, rng: np.random.Generator,
+                      motions: list[tuple[str, float, float, float, float, float]]) -> mujoco.MjsBody:
+    u = UAV_INTRUDER
+    size = float(ispec.size_m)
+    root = spec.worldbody.add_body(name=f"intruder_{object_id}", mocap=True, pos=[0, 0, -100])
+    hx, hy, hz = (size * f for f in u.body_half_extent_per_size)
+    root.add_geom(name=f"intruder_{object_id}_body", type=_G.mjGEOM_BOX, size=[hx, hy, hz],
+                  rgba=list(u.body_rgba), **_NOCOLLIDE)
+    arm = u.arm_length_m(size)
+    r = u.rotor_radius_per_size * size
+    a = arm / math.sqrt(2)
+    for k, ((x, y), spin) in enumerate(zip([(a, -a), (-a, a), (a, a), (-a, -a)], (1, 1, -1, -1), strict=True)):
+        rgba = u.front_arm_rgba if x > 0 else u.arm_rgba
+        root.add_geom(name=f"intruder_{object_id}_arm_{k}", type=_G.mjGEOM_CAPSULE, size=[0.04 * size, 0, 0],
+                      fromto=[0, 0, 0, x, y, 0], rgba=list(rgba), **_NOCOLLIDE)
+        root.add_geom(name=f"intruder_{object_id}_motor_{k}", type=_G.mjGEOM_CYLINDER,
+                      size=[0.05 * size, 0.04 * size, 0], pos=[x, y, 0.02 * size], rgba=list(u.arm_rgba),
+                      **_NOCOLLIDE)
+        rotor = _part_body(root, f"intruder_{object_id}_rotor_{k}", [x, y, 0.07 * size], [0, 0, 1], 0.005,
+                           [1e-5, 1e-5, 2e-5])
+        rotor.add_geom(name=f"intruder_{object_id}_blade_{k}", type=_G.mjGEOM_BOX,
+                       size=[r, u.blade_chord_per_radius * r / 2, 0.004 * size], rgba=list(u.blade_rgba),
+                       **_NOCOLLIDE)
+        omega = 2 * np.pi * u.rotor_speed_hz * rng.uniform(0.95, 1.05) * spin
+        motions.append((rotor.name + "_hinge", rng.uniform(0, np.pi), 0.0, 0.0, 0.0, omega))
+    return root
+
+
+def _add_bird_intruder(spec: mujoco.MjSpec, object_id: int, ispec: IntruderSpec, rng: np.random.Generator,
+                       motions: list[tuple[str, float, float, float, float, float]]) -> mujoco.MjsBody:
+    bp = bird_params(ispec.species)
+    L = bp.body_length_m
+    root = spec.worldbody.add_body(name=f"intruder_{object_id}", mocap=True, pos=[0, 0, -100])
+    tone = rng.uniform(0.9, 1.1)
+    body_rgba = list(np.clip(np.array(bp.body_rgba[:3]) * tone, 0, 1)) + [1.0]
+    wing_rgba = list(np.clip(np.array(bp.wing_rgba[:3]) * tone, 0, 1)) + [1.0]
+    half_w = 0.11 * L
+    root.add_geom(name=f"intruder_{object_id}_torso", type=_G.mjGEOM_ELLIPSOID, size=[0.3 * L, half_w, 0.1 * L],
+                  rgba=body_rgba, **_NOCOLLIDE)
+    root.add_geom(name=f"intruder_{object_id}_head", type=_G.mjGEOM_SPHERE, size=[0.08 * L, 0, 0],
+                  pos=[0.32 * L, 0, 0.04 * L], rgba=body_rgba, **_NOCOLLIDE)
+    root.add_geom(name=f"intruder_{object_id}_beak", type=_G.mjGEOM_CAPSULE, size=[0.015 * L, 0, 0],
+                  fromto=[0.38 * L, 0, 0.04 * L, 0.46 * L, 0, 0.03 * L], rgba=[0.85, 0.65, 0.2, 1], **_NOCOLLIDE)
+    root.add_geom(name=f"intruder_{object_id}_tail", type=_G.mjGEOM_BOX, size=[0.12 * L, 0.09 * L, 0.01 * L],
+                  pos=[-0.36 * L, 0, 0.0], rgba=wing_rgba, **_NOCOLLIDE)
+    half_span = bp.wingspan_m / 2 - half_w
+    chord = bp.chord_m
+    flap_hz = bp.flap_hz * rng.uniform(0.95, 1.05)
+    phase = rng.uniform(0, 2 * np.pi)
+    amp = math.radians(bp.flap_amplitude_deg)
+    bias = math.radians(10.0)  # mean dihedral: wings slightly raised over the stroke
+    for side, sgn in (("left", 1.0), ("right", -1.0)):
+        # Right wing's hinge axis is −x, so the same angle raises both wings symmetrically.
+        wing = _part_body(root, f"intruder_{object_id}_wing_{side}", [0.05 * L, sgn * half_w, 0.03 * L],
+                          [sgn, 0, 0], 0.01, [1e-5, 1e-5, 1e-5])
+        wing.add_geom(name=f"intruder_{object_id}_wing_{side}_geom", type=_G.mjGEOM_BOX,
+                      size=[chord / 2, half_span / 2, max(0.01 * chord, 0.002)],
+                      pos=[0, sgn * half_span / 2, 0], rgba=wing_rgba, **_NOCOLLIDE)
+        motions.append((wing.name + "_hinge", bias, amp, 2 * np.pi * flap_hz, phase, 0.0))
+    return root
+
+
+def check_rates(scenario: Scenario) -> dict[str, int]:
+    """Steps of physics per control, IMU and camera tick (keys: the rates' key paths). Raises ScenarioError (a
+    ValueError) naming the rate and the physics rate when one does not divide ``timing.physics_hz``."""
+    physics_hz = float(scenario.timing.physics_hz)
+    where = scenario.source or f"<scenario {scenario.name}>"
+    if not physics_hz > 0:
+        raise ScenarioError(where, "timing.physics_hz", "a rate > 0 Hz", physics_hz)
+    out = {}
+    for key, rate in (("timing.control_hz", scenario.timing.control_hz),
+                      ("ego.imu.rate_hz", scenario.ego.imu.rate_hz),
+                      ("ego.camera.rate_hz", scenario.ego.camera.rate_hz)):
+        ratio = physics_hz / float(rate) if rate > 0 else float("nan")
+        if not (ratio >= 1 and abs(ratio - round(ratio)) < 1e-9 * max(ratio, 1)):
+            raise ScenarioError(where, key, f"a rate that divides timing.physics_hz = {physics_hz:g} Hz "
+                                f"(physics steps per tick {ratio:.6g} is not a whole number)", rate)
+        out[key] = int(round(ratio))
+    return out
+
+
+def build_world(scenario: Scenario, seed: int | None = None) -> World:
+    """Compile ``scenario`` into a MuJoCo world; ``seed`` (default ``scenario.seed``) drives every random choice.
+
+    Raises ScenarioError / ValueError naming the offending field for inconsistent inputs (rates that do not divide
+    the physics rate, a degenerate encounter, ...).
+    """
+    seed = int(scenario.seed if seed is None else seed)
+    source = scenario.source or f"<scenario {scenario.name}>"
+    check_rates(scenario)
+    streams = SeedStreams.from_seed(seed, len(scenario.intruders))
+    nominal = NominalPath(scenario.ego, source=source)
+
+    spec = mujoco.MjSpec()
+    spec.modelname = f"uavtb_{scenario.name}"
+    spec.option.timestep = 1.0 / float(scenario.timing.physics_hz)
+    # Euler is required for the mj_step1 / mj_step2 split the simulation uses (sensors and control at one time).
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_EULER
+    _add_visual_settings(spec, scenario.ego.camera)
+    _add_terrain(spec, scenario, streams)
+    _add_structures(spec, scenario.world.structures, _rng(streams.structures), _nominal_samples(nominal,
+                    scenario.duration_s), scenario.world.ground_size_m / 2)
+    _add_ego(spec, scenario)
+
+    members: list[tuple[IntruderMember, IntruderKind]] = []
+    motions: list[tuple[str, float, float, float, float, float]] = []
+    next_id = 1
+    for i, ispec in enumerate(scenario.intruders):
+        key = f"intruders[{i}]"
+        try:
+            kind = IntruderKind(ispec.kind)
+        except ValueError:
+            raise ScenarioError(source, f"{key}.kind", "'uav' or 'bird'", ispec.kind) from None
+        if kind is IntruderKind.UAV and not ispec.size_m > 0:
+            raise ScenarioError(source, f"{key}.size_m", "a rotor-tip diagonal > 0 m", ispec.size_m)
+        rng = _rng(streams.intruders[i])
+        trajs = build_trajectories(ispec, nominal, rng, scenario.duration_s, source=source, key=key)
+        for m, traj in enumerate(trajs):
+            oid = next_id
+            next_id += 1
+            if kind is IntruderKind.UAV:
+                _add_uav_intruder(spec, oid, ispec, rng, motions)
+            else:
+                _add_bird_intruder(spec, oid, ispec, rng, motions)
+            members.append((IntruderMember(oid, ispec, traj, m), kind))
+
+    model = spec.compile()
+
+    ego_id = model.body("ego").id
+    jnt = model.joint("ego_free")
+    bodies = []
+    by_body: dict[int, tuple[int, IntruderKind]] = {}
+    for member, kind in members:
+        bid = model.body(f"intruder_{member.object_id}").id
+        bodies.append(IntruderBody(member, kind, bid, int(model.body_mocapid[bid])))
+    # Every descendant of an intruder root maps to its id (body_rootid is the world child it hangs from).
+    root_to = {b.body_id: (b.member.object_id, b.kind) for b in bodies}
+    for b in range(model.nbody):
+        root = int(model.body_rootid[b])
+        if root in root_to:
+            by_body[b] = root_to[root]
+    names = [m[0] for m in motions]
+    j_ids = [model.joint(n).id for n in names]
+    parts = PartMotion(
+        qpos_adr=np.array([model.jnt_qposadr[j] for j in j_ids], dtype=np.int64),
+        dof_adr=np.array([model.jnt_dofadr[j] for j in j_ids], dtype=np.int64),
+        offset_rad=np.array([m[1] for m in motions], float),
+        amplitude_rad=np.array([m[2] for m in motions], float),
+        omega_radps=np.array([m[3] for m in motions], float),
+        phase_rad=np.array([m[4] for m in motions], float),
+        rate_radps=np.array([m[5] for m in motions], float),
+    )
+    return World(
+        scenario=scenario, seed=seed, streams=streams, spec=spec, model=model, nominal=nominal, ego_body_id=ego_id,
+        ego_qpos_adr=int(jnt.qposadr[0]), ego_dof_adr=int(jnt.dofadr[0]),
+        actuator_ids=tuple(model.actuator(f"motor_{i}").id for i in range(4)), intruders=tuple(bodies),
+        parts=parts, object_ids_by_body=by_body,
+    )
