@@ -1,15 +1,17 @@
-# Two-command set-up: `make demo` and `make test` each bootstrap .venv from nothing.
+# Two-command set-up: `make demo` and `make test` each bootstrap .venv from nothing (Python >= 3.11 and PyPI
+# access needed), then run. See README.md.
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
-# Headless rendering: EGL (Mesa llvmpipe where there is no GPU); see README.
+# Headless rendering: EGL (Mesa's llvmpipe where there is no GPU); sim/gl.py picks it by itself too. See README.
 export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 
-.PHONY: venv demo test test-all bench lint synth clean
+.PHONY: venv demo test test-fast bench lint synth clean
 
 $(STAMP): pyproject.toml
+	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "make: Python >= 3.11 is needed, found " + sys.version.split()[0] + " ($(PYTHON)); run make PYTHON=python3.11 ...")'
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[dev]'
@@ -17,18 +19,25 @@ $(STAMP): pyproject.toml
 
 venv: $(STAMP)
 
+# Fly crossing_uav once: MP4 with ground-truth boxes, contact sheet and a recording under results/demo/.
 demo: $(STAMP)
 	$(BIN)/uavtb demo --out results/demo
 
+# The whole suite (under 10 minutes on 2 cores).
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
+
+# Everything except the tests marked slow or rtl (a quick check while editing).
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest -q -m "not slow and not rtl"
 
 bench: $(STAMP)
 	$(BIN)/uavtb bench --json results/bench.json
 
 lint: $(STAMP)
 	$(BIN)/ruff check sim detector rtl_bridge scenarios tests
-	$(BIN)/python -m rtl_bridge.lint
+	@if [ -f rtl_bridge/lint.py ]; then $(BIN)/python -m rtl_bridge.lint; \
+	 else echo "make lint: rtl_bridge/lint.py not present, Verilator lint skipped"; fi
 
 synth: $(STAMP)
 	$(BIN)/uavtb synth --json results/synth.json

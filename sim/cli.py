@@ -1,0 +1,189 @@
+"""``uavtb``: the testbed's command line (console script ``uavtb = sim.cli:main``).
+
+Subcommands here: ``scenarios``, ``export``, ``render``, ``demo``, ``bench``. Other packages add theirs through an
+``add_commands(subparsers)`` function in ``detector/cli.py`` (``detect``, ``eval``) and ``rtl_bridge/cli.py``
+(``synth``): each adds parsers with ``subparsers.add_parser(...)`` and sets ``func`` on them
+(``parser.set_defaults(func=handler)``); ``handler(args)`` returns the exit code (None means 0).
+
+Every ``UavtbError`` (detector/errors.py: scenario, recording, missing dependency, render backend, RTL build) is
+printed as one message on stderr with exit code 2, without a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from pathlib import Path
+
+from detector.errors import UavtbError
+
+# Modules that add subcommands, imported only when present (a helper's package may not have landed yet).
+HOSTED_COMMAND_MODULES = ("detector.cli", "rtl_bridge.cli")
+
+
+def optional_import(module_name: str):
+    """Import ``module_name``, or return None when that module (or its package) does not exist. Any other import
+    failure, e.g. a missing dependency *inside* an existing module, propagates: it is a bug to see, not to hide."""
+    try:
+        return importlib.import_module(module_name)
+    except ModuleNotFoundError as e:
+        parts = module_name.split(".")
+        if e.name in {".".join(parts[:i]) for i in range(1, len(parts) + 1)}:
+            return None
+        raise
+
+
+def _positive_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of seconds, found {text!r}") from None
+    if not v > 0:
+        raise argparse.ArgumentTypeError(f"expected a duration > 0 s, found {text!r}")
+    return v
+
+
+def _non_negative_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer seed, found {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected a seed >= 0, found {text!r}")
+    return v
+
+
+def _add_flight_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenario", metavar="SCENARIO", help="library scenario name (see `uavtb scenarios`) or YAML path")
+    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
+    p.add_argument("--seconds", type=_positive_float, default=None, metavar="S",
+                   help="fly only the first S seconds (default: the scenario's duration_s)")
+    p.add_argument("--seed", type=_non_negative_int, default=None, metavar="N",
+                   help="random seed (IMU noise, camera noise, wandering); default: the scenario's seed")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+# ------------------------------------------------------------------------------------------------ commands
+def cmd_scenarios(args: argparse.Namespace) -> int:
+    from scenarios.loader import library_names, load_scenario
+
+    rows = []
+    for name in library_names():
+        sc = load_scenario(name)
+        n = sum(i.count for i in sc.intruders)
+        kinds = ",".join(sorted({i.kind for i in sc.intruders}))
+        rows.append((name, f"{sc.duration_s:g} s", f"{n} {kinds}", sc.description))
+    w0 = max(len(r[0]) for r in rows)
+    w2 = max(len(r[2]) for r in rows)
+    for name, dur, intr, desc in rows:
+        print(f"{name:<{w0}}  {dur:>6}  {intr:<{w2}}  {desc}")
+    return 0
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    from scenarios.loader import load_scenario
+    from sim.export import export_recording
+
+    sc = load_scenario(args.scenario)
+    res = export_recording(sc, args.out, seconds=args.seconds, seed=args.seed, progress=not args.no_progress)
+    print(f"wrote recording {res.recording_dir} ({res.n_frames} frames, {res.duration_s:g} s, seed {res.seed}; "
+          f"intruders visible in {res.frames_with_objects} frames)")
+    return 0
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    from scenarios.loader import load_scenario
+    from sim.export import render_video
+
+    sc = load_scenario(args.scenario)
+    res = render_video(sc, args.out, seconds=args.seconds, seed=args.seed, progress=not args.no_progress)
+    print(f"wrote video {res.video_path} ({res.n_frames} frames) and contact sheet {res.contact_sheet_path}")
+    return 0
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from scenarios.loader import load_scenario
+    from sim.export import run_and_write
+
+    sc = load_scenario(args.scenario)
+    out = Path(args.out)
+    res = run_and_write(sc, recording_dir=out / "recording" / sc.name, video_dir=out, seconds=args.seconds,
+                        seed=args.seed, progress=not args.no_progress)
+    print(f"uavtb demo: flew {sc.name} ({res.n_frames} frames, {res.duration_s:g} s, seed {res.seed}; "
+          f"intruders visible in {res.frames_with_objects} frames)")
+    print(f"  video with ground-truth boxes: {res.video_path}")
+    print(f"  contact sheet:                 {res.contact_sheet_path}")
+    print(f"  recording (frames, masks, IMU): {res.recording_dir}")
+    return 0
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from sim.bench import run_all
+
+    result = run_all(json_path=args.json, quick=args.quick, progress=not args.no_progress)
+    failed = sorted(k for k, v in result["sections"].items() if v.startswith("failed"))
+    if failed:
+        print(f"uavtb bench: sections failed: {', '.join(failed)} (the others' figures were written)",
+              file=sys.stderr)
+        return 1
+    return 0
+
+
+# ------------------------------------------------------------------------------------------------ parser
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="uavtb",
+        description="Testbed for vision-based UAV collision avoidance (MuJoCo world, camera, IMU, detectors).",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    p = sub.add_parser("scenarios", help="list the library scenarios, one line each")
+    p.set_defaults(func=cmd_scenarios)
+
+    p = sub.add_parser("export", help="fly a scenario and write a recording (frames, masks, IMU, ground truth)")
+    _add_flight_args(p)
+    p.set_defaults(func=cmd_export)
+
+    p = sub.add_parser("render", help="fly a scenario and write an MP4 with ground-truth boxes and a contact sheet")
+    _add_flight_args(p)
+    p.set_defaults(func=cmd_render)
+
+    p = sub.add_parser("demo", help="export and render one scenario and say where the files are")
+    p.add_argument("--out", type=Path, default=Path("results/demo"), metavar="DIR")
+    p.add_argument("--scenario", default="crossing_uav", metavar="SCENARIO")
+    p.add_argument("--seconds", type=_positive_float, default=None, metavar="S")
+    p.add_argument("--seed", type=_non_negative_int, default=None, metavar="N")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=cmd_demo)
+
+    p = sub.add_parser("bench", help="measure physics, render, world-step and detector speed")
+    p.add_argument("--json", type=Path, default=None, metavar="FILE", help="also write the figures as JSON")
+    p.add_argument("--quick", action="store_true", help="fewer and shorter runs (a smoke test, noisier figures)")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=cmd_bench)
+
+    for module_name in HOSTED_COMMAND_MODULES:
+        mod = optional_import(module_name)
+        if mod is not None:
+            mod.add_commands(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point; returns (and, as a console script, exits with) the command's exit code."""
+    try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        code = args.func(args)
+        return 0 if code is None else int(code)
+    except UavtbError as e:
+        print(f"uavtb: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("uavtb: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

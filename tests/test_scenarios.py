@@ -1,0 +1,209 @@
+"""Scenario loading: the library loads and round-trips; every kind of user error gets one message naming the file,
+the key path, what was expected and what was found; the CLI turns it into exit code 2 without a traceback."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from detector.errors import ScenarioError
+from scenarios.loader import (
+    library_names,
+    library_path,
+    load_scenario,
+    override_duration,
+    scenario_from_dict,
+    scenario_to_dict,
+)
+from scenarios.schema import EncounterKind, Scenario, TrajectoryType
+
+REPO = Path(__file__).resolve().parents[1]
+
+EXPECTED_LIBRARY = {
+    "head_on_uav", "crossing_uav", "overtaking_uav", "converging_above_uav", "bird_crossing", "bird_flock",
+    "yaw_sweep_crossing", "accel_pitch_head_on", "two_intruders", "hover_passing",
+}
+
+
+def test_library_has_exactly_the_starter_names():
+    assert set(library_names()) == EXPECTED_LIBRARY
+
+
+@pytest.mark.parametrize("name", sorted(EXPECTED_LIBRARY))
+def test_library_scenario_loads_with_defaults_and_round_trips(name):
+    sc = load_scenario(name)
+    assert isinstance(sc, Scenario)
+    assert sc.name == name
+    assert sc.description.strip(), "every library scenario has a description line"
+    assert 8.0 <= sc.duration_s <= 12.0
+    assert (sc.ego.camera.width_px, sc.ego.camera.height_px, sc.ego.camera.rate_hz) == (640, 480, 30.0)
+    assert sc.intruders
+    assert sc.source == str(library_path(name))
+    # the inverse mapping (used for meta.json) reads back to the same scenario
+    assert scenario_from_dict(scenario_to_dict(sc), sc.source) == sc
+
+
+def test_load_by_path_equals_load_by_name(tmp_path):
+    p = tmp_path / "mine.yaml"
+    p.write_text(library_path("crossing_uav").read_text())
+    by_path = load_scenario(str(p))
+    assert by_path.source == str(p)
+    assert by_path == dataclasses.replace(load_scenario("crossing_uav"), source=str(p))
+
+
+def test_nested_types_are_converted():
+    sc = load_scenario("two_intruders")
+    enc = sc.intruders[1].trajectory.encounter
+    assert sc.intruders[1].trajectory.type is TrajectoryType.ENCOUNTER
+    assert enc.kind is EncounterKind.CROSSING
+    assert isinstance(enc.speed_mps, float) and enc.angle_deg == -100.0
+    assert sc.ego.start_position_m == (0.0, 0.0, 30.0) and isinstance(sc.ego.path, tuple)
+    assert isinstance(sc.intruders, tuple)
+
+
+def test_name_defaults_to_file_stem(tmp_path):
+    p = tmp_path / "no_name_here.yaml"
+    p.write_text("schema_version: 1\nduration_s: 3\n")
+    assert load_scenario(p).name == "no_name_here"
+
+
+def _base() -> dict:
+    return yaml.safe_load(library_path("two_intruders").read_text())
+
+
+def _write(tmp_path: Path, data: dict | str) -> Path:
+    p = tmp_path / "bad.yaml"
+    p.write_text(data if isinstance(data, str) else yaml.safe_dump(data, sort_keys=False))
+    return p
+
+
+def _set(d: dict, path: list, value) -> dict:
+    d = copy.deepcopy(d)
+    node = d
+    for k in path[:-1]:
+        node = node[k]
+    node[path[-1]] = value
+    return d
+
+
+# (id, mutate(base) -> data, key path, words expected in "expected ...", words in "found ...")
+CASES = [
+    ("unknown_key",
+     lambda b: _set(b, ["intruders", 1, "trajectory", "encounter", "sped_mps"], 3.0),
+     "intruders[1].trajectory.encounter.sped_mps", ["speed_mps", "did you mean"], ["sped_mps"]),
+    ("wrong_type",
+     lambda b: _set(b, ["intruders", 1, "trajectory", "encounter", "speed_mps"], "fast"),
+     "intruders[1].trajectory.encounter.speed_mps", ["number"], ["'fast'"]),
+    ("negative_speed",
+     lambda b: _set(b, ["intruders", 1, "trajectory", "encounter", "speed_mps"], -3.0),
+     "intruders[1].trajectory.encounter.speed_mps", ["speed", "0.1..60"], ["-3.0"]),
+    ("bad_enum",
+     lambda b: _set(b, ["intruders", 0, "trajectory", "encounter", "kind"], "sideways"),
+     "intruders[0].trajectory.encounter.kind", ["'head_on'", "'crossing'"], ["'sideways'"]),
+    ("resolution_too_big",
+     lambda b: _set(b, ["ego"], {**b["ego"], "camera": {"width_px": 4096, "height_px": 2160}}),
+     "ego.camera.width_px", ["1920"], ["4096"]),
+    ("rate_not_dividing_physics",
+     lambda b: _set(b, ["ego"], {**b["ego"], "imu": {"rate_hz": 400.0}}),
+     "ego.imu.rate_hz", ["divides", "1500"], ["400"]),
+    ("wrong_tuple_length",
+     lambda b: _set(b, ["ego"], {**b["ego"], "start_position_m": [0.0, 30.0]}),
+     "ego.start_position_m", ["list of 3 numbers"], ["2 items"]),
+    ("missing_required",
+     lambda b: {k: v for k, v in b.items() if k != "duration_s"},
+     "duration_s", ["required"], ["missing"]),
+    ("bool_is_not_a_number",
+     lambda b: _set(b, ["duration_s"], True),
+     "duration_s", ["number"], ["True"]),
+    ("missing_trajectory_entry",
+     lambda b: _set(b, ["intruders", 0, "trajectory"], {"type": "encounter"}),
+     "intruders[0].trajectory.encounter", ["'encounter' entry"], ["missing"]),
+    ("schema_version_wrong",
+     lambda b: _set(b, ["schema_version"], 2),
+     "schema_version", ["1"], ["2"]),
+    ("schema_version_missing",
+     lambda b: {k: v for k, v in b.items() if k != "schema_version"},
+     "schema_version", ["required"], ["missing"]),
+    ("path_not_starting_at_zero",
+     lambda b: _set(b, ["ego", "path", 0, "t_s"], 1.0),
+     "ego.path[0].t_s", ["0"], ["1.0"]),
+]
+
+
+@pytest.mark.parametrize("case", CASES, ids=[c[0] for c in CASES])
+def test_malformed_scenario_gets_one_message(tmp_path, case):
+    _, mutate, key_path, expected_words, found_words = case
+    p = _write(tmp_path, mutate(_base()))
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(str(p))
+    e = info.value
+    msg = str(e)
+    assert "\n" not in msg, "one message, one line"
+    assert e.source == str(p) and msg.startswith(f"{p}: ")
+    assert e.key_path == key_path, msg
+    expected_part, _, found_part = msg.partition(": expected ")[2].rpartition(", found ")
+    for w in expected_words:
+        assert w in expected_part, f"{w!r} not in expected part of: {msg}"
+    for w in found_words:
+        assert w in found_part, f"{w!r} not in found part of: {msg}"
+
+
+def test_yaml_syntax_error_names_the_line(tmp_path):
+    p = _write(tmp_path, "schema_version: 1\nname: x\nduration_s: [1.0, 2.0\nego: {}\n")
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(str(p))
+    msg = str(info.value)
+    assert msg.startswith(f"{p}: line ") and "valid YAML" in msg and "syntax error" in msg
+
+
+def test_duplicate_key_is_a_yaml_error_naming_both_lines(tmp_path):
+    p = _write(tmp_path, "schema_version: 1\nduration_s: 5\nseed: 1\nduration_s: 6\n")
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(str(p))
+    msg = str(info.value)
+    assert msg.startswith(f"{p}: line 4, column 1: expected valid YAML") and "'duration_s' given twice" in msg
+    assert "first on line 2" in msg
+
+
+def test_top_level_must_be_a_mapping(tmp_path):
+    p = _write(tmp_path, "- 1\n- 2\n")
+    with pytest.raises(ScenarioError, match=r"\(top level\): expected a mapping"):
+        load_scenario(str(p))
+
+
+def test_missing_file_and_misspelt_library_name():
+    with pytest.raises(ScenarioError) as info:
+        load_scenario("/nonexistent/dir/scenario.yaml")
+    assert str(info.value).startswith("/nonexistent/dir/scenario.yaml: (file): expected ")
+    assert "no such file" in str(info.value)
+    with pytest.raises(ScenarioError, match="did you mean 'crossing_uav'"):
+        load_scenario("crosing_uav")
+
+
+def test_override_duration_checks_range():
+    sc = load_scenario("head_on_uav")
+    assert override_duration(sc, 1.5).duration_s == 1.5
+    assert override_duration(sc, None) is sc
+    with pytest.raises(ScenarioError, match="--seconds"):
+        override_duration(sc, -1.0)
+
+
+def test_cli_exits_2_with_one_message_and_no_traceback(tmp_path):
+    bad = _set(_base(), ["intruders", 1, "trajectory", "encounter", "speed_mps"], -3.0)
+    p = _write(tmp_path, bad)
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    proc = subprocess.run([sys.executable, "-m", "sim.cli", "export", str(p), "--out", str(tmp_path / "rec")],
+                          capture_output=True, text=True, cwd=REPO, env=env, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    assert "Traceback" not in proc.stderr
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, proc.stderr
+    assert str(p) in lines[0] and "intruders[1].trajectory.encounter.speed_mps" in lines[0]
+    assert not (tmp_path / "rec").exists(), "nothing is written for an invalid scenario"
