@@ -1,0 +1,490 @@
+"""numba kernels of the float GMM detectors (``sw``, ``sw-carry``, ``gmm``) and of the shared median filters.
+
+Why one fused per-pixel kernel: the model is 3 × K float32 values per pixel (36 bytes at K = 3). Running the
+compensation (integer shift + x then y interpolation, docs/algorithm.md), the GMM update (eqs. 1–7), the weight
+normaliser, the background (eq. 8) and the BW decision (eq. 9) in one pass over the pixels reads the previous model
+once and writes the new one once; separate numpy/OpenCV stages would stream the whole model through memory three or
+four times, which is what made the staged versions slower than OpenCV's MOG2. The kernel writes into a second set of
+buffers (double buffering), because the shift reads neighbours that an in-place update would already have changed.
+
+Arithmetic is float64 in registers, stored as float32 (numba would promote the Python scalars anyway; on a CPU
+scalar float64 costs the same as float32). No ``fastmath``: the x-then-y order of eqs. 12–17 is kept as written.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+_TINY_WEIGHT = 1e-12  # α_k = α_w / max(w_k, tiny): a Gaussian of weight 0 learns at rate 1 (docs/algorithm.md)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _gmm_update_pixel(w2, m2, v2, r, c, x, k_n, alpha_w, d2, w0, s0_sq, min_var):
+    """GMM update (eqs. 1–7), weight normaliser and background (eq. 8) of pixel (r, c), in place; returns B."""
+    best = -1
+    best_w = -1.0
+    for k in range(k_n):
+        diff = x - m2[r, c, k]
+        if diff * diff <= d2 * v2[r, c, k]:
+            wk = w2[r, c, k]
+            if wk > best_w:  # strict: ties keep the lowest k
+                best = k
+                best_w = wk
+    if best >= 0:
+        for k in range(k_n):
+            wk = w2[r, c, k]
+            if k == best:
+                a = alpha_w / max(wk, _TINY_WEIGHT)
+                if a > 1.0:
+                    a = 1.0
+                mk = m2[r, c, k]
+                diff = x - mk
+                w2[r, c, k] = (1.0 - alpha_w) * wk + alpha_w
+                m2[r, c, k] = (1.0 - a) * mk + a * x
+                vk = (1.0 - a) * v2[r, c, k] + a * diff * diff
+                v2[r, c, k] = vk if vk > min_var else min_var
+            else:
+                w2[r, c, k] = (1.0 - alpha_w) * wk
+    else:
+        low = 0
+        low_w = w2[r, c, 0]
+        for k in range(1, k_n):
+            wk = w2[r, c, k]
+            if wk <= low_w:  # ties: the highest k is replaced
+                low = k
+                low_w = wk
+        w2[r, c, low] = w0
+        m2[r, c, low] = x
+        v2[r, c, low] = s0_sq
+    total = 0.0
+    for k in range(k_n):
+        total += w2[r, c, k]
+    b = 0.0
+    if total > 0.0:
+        inv = 1.0 / total
+        for k in range(k_n):
+            wk = w2[r, c, k] * inv
+            w2[r, c, k] = wk
+            b += wk * m2[r, c, k]
+    return b
+
+
+@njit(cache=True, nogil=True)
+def gmm_init(w, m, v, frame, s0_sq):
+    """Initial model from the first frame: Gaussian 0 = (1, X, s0²), the others (0, X, s0²). Arrays (H, W, K)."""
+    h, wd, k_n = w.shape
+    for r in range(h):
+        for c in range(wd):
+            x = np.float32(frame[r, c])
+            for k in range(k_n):
+                w[r, c, k] = 1.0 if k == 0 else 0.0
+                m[r, c, k] = x
+                v[r, c, k] = s0_sq
+
+
+@njit(cache=True, nogil=True)
+def step_integer(w, m, v, w2, m2, v2, frame, bw, n_x, n_y, alpha_w, d2, t, w0, s0_sq, min_var):
+    """Integer-shift compensation (f = 0), GMM update and BW in one pass; ``gmm`` is n_x = n_y = 0.
+
+    docs/algorithm.md with f = 0 and I = n: M'(u, v) = S(u + 1, v + 1) = M(u + n_x, v + n_y) where that lies in the
+    frame, else the fill (w0, X(min(u+1, W-1), min(v+1, H-1)), s0²) for every k. Reads (w, m, v), writes the
+    compensated and updated model into (w2, m2, v2) (all (H, W, K) float32) and BW (H, W) uint8 (0/1).
+    """
+    h, wd, k_n = w.shape
+    for r in range(h):
+        sr = r + n_y
+        row_ok = 0 <= sr < h
+        fr = r + 1 if r + 1 < h else h - 1
+        for c in range(wd):
+            x = np.float64(frame[r, c])
+            sc = c + n_x
+            if row_ok and 0 <= sc < wd:
+                for k in range(k_n):
+                    w2[r, c, k] = w[sr, sc, k]
+                    m2[r, c, k] = m[sr, sc, k]
+                    v2[r, c, k] = v[sr, sc, k]
+            else:
+                fc = c + 1 if c + 1 < wd else wd - 1
+                xf = frame[fr, fc]
+                for k in range(k_n):
+                    w2[r, c, k] = w0
+                    m2[r, c, k] = xf
+                    v2[r, c, k] = s0_sq
+            b = _gmm_update_pixel(w2, m2, v2, r, c, x, k_n, alpha_w, d2, w0, s0_sq, min_var)
+            bw[r, c] = 1 if abs(x - b) > t else 0
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _s_value(arr, frame, sr, sc, k, h, wd, a, bb, fill_w, fill_v, which):
+    """S(a, bb) of docs/algorithm.md for plane ``which`` (0 = w, 1 = m, 2 = v): the model at (sr, sc) or the fill."""
+    if 0 <= sr < h and 0 <= sc < wd:
+        return arr[sr, sc, k]
+    if which == 0:
+        return fill_w
+    if which == 2:
+        return fill_v
+    return np.float64(frame[bb if bb < h else h - 1, a if a < wd else wd - 1])
+
+
+@njit(cache=True, nogil=True)
+def step_interp(w, m, v, w2, m2, v2, frame, bw, i_x, i_y, f_x, f_y, alpha_w, d2, t, w0, s0_sq, min_var):
+    """The paper's compensation (``sw``): integer shift onto the (H+1) × (W+1) grid S with the fill rules, then
+    interpolation in x then y (eqs. 12–17), then GMM update and BW, fused per output pixel.
+
+    S(u, v) = M(u + I_x - 1, v + I_y - 1) inside the frame, else fill (w0, X(min(u, W-1), min(v, H-1)), s0²).
+    Sx(u, v) = f_x S(u, v) + (1 - f_x) S(u + 1, v); M'(u, v) = f_y Sx(u, v) + (1 - f_y) Sx(u, v + 1).
+    The two Sx rows an output pixel needs are recomputed per pixel (same operations in the same order as the
+    staged x-pass then y-pass, so the result is identical, without an (H+1) × W intermediate in memory).
+    """
+    h, wd, k_n = w.shape
+    gx = 1.0 - f_x
+    gy = 1.0 - f_y
+    for r in range(h):
+        sr0 = r + i_y - 1
+        sr1 = sr0 + 1
+        interior_rows = 0 <= sr0 and sr1 < h
+        for c in range(wd):
+            x = np.float64(frame[r, c])
+            sc0 = c + i_x - 1
+            sc1 = sc0 + 1
+            if interior_rows and 0 <= sc0 and sc1 < wd:
+                # all four S samples inside the previous model: the common case, no fill tests
+                for k in range(k_n):
+                    w2[r, c, k] = f_y * (f_x * w[sr0, sc0, k] + gx * w[sr0, sc1, k]) + gy * (
+                        f_x * w[sr1, sc0, k] + gx * w[sr1, sc1, k])
+                    m2[r, c, k] = f_y * (f_x * m[sr0, sc0, k] + gx * m[sr0, sc1, k]) + gy * (
+                        f_x * m[sr1, sc0, k] + gx * m[sr1, sc1, k])
+                    v2[r, c, k] = f_y * (f_x * v[sr0, sc0, k] + gx * v[sr0, sc1, k]) + gy * (
+                        f_x * v[sr1, sc0, k] + gx * v[sr1, sc1, k])
+            else:
+                for k in range(k_n):
+                    for which in range(3):
+                        arr = w if which == 0 else (m if which == 1 else v)
+                        s00 = _s_value(arr, frame, sr0, sc0, k, h, wd, c, r, w0, s0_sq, which)
+                        s10 = _s_value(arr, frame, sr0, sc1, k, h, wd, c + 1, r, w0, s0_sq, which)
+                        s01 = _s_value(arr, frame, sr1, sc0, k, h, wd, c, r + 1, w0, s0_sq, which)
+                        s11 = _s_value(arr, frame, sr1, sc1, k, h, wd, c + 1, r + 1, w0, s0_sq, which)
+                        val = f_y * (f_x * s00 + gx * s10) + gy * (f_x * s01 + gx * s11)
+                        if which == 0:
+                            w2[r, c, k] = val
+                        elif which == 1:
+                            m2[r, c, k] = val
+                        else:
+                            v2[r, c, k] = val
+            b = _gmm_update_pixel(w2, m2, v2, r, c, x, k_n, alpha_w, d2, w0, s0_sq, min_var)
+            bw[r, c] = 1 if abs(x - b) > t else 0
+
+
+@njit(cache=True, nogil=True)
+def gmm_background(w, m):
+    """Background image B = Σ_k w_k m_k (eq. 8) of an (H, W, K) model, float32 (H, W)."""
+    h, wd, k_n = w.shape
+    out = np.empty((h, wd), np.float32)
+    for r in range(h):
+        for c in range(wd):
+            b = 0.0
+            for k in range(k_n):
+                b += w[r, c, k] * m[r, c, k]
+            out[r, c] = b
+    return out
+
+
+@njit(cache=True, nogil=True)
+def two_1d_median_u8(bw, window):
+    """Counter-based binary median, horizontal then vertical (detector/postprocess.py semantics): 1 where more than
+    window // 2 of the window's pixels are 1, outside the frame counting as 0. (H, W) uint8 0/1 → (H, W) bool."""
+    h, wd = bw.shape
+    half = window // 2
+    hz = np.empty((h, wd), np.uint8)
+    for r in range(h):
+        cnt = 0
+        for c in range(min(half, wd)):  # window centred on column 0 holds columns 0..half
+            cnt += bw[r, c]
+        for c in range(wd):
+            add = c + half
+            if add < wd:
+                cnt += bw[r, add]
+            hz[r, c] = 1 if cnt > half else 0
+            sub = c - half
+            if sub >= 0:
+                cnt -= bw[r, sub]
+    out = np.empty((h, wd), np.bool_)
+    acc = np.zeros(wd, np.int32)  # column counts of the vertical window, swept down the rows
+    for r in range(min(half, h)):
+        for c in range(wd):
+            acc[c] += hz[r, c]
+    for r in range(h):
+        add = r + half
+        if add < h:
+            for c in range(wd):
+                acc[c] += hz[add, c]
+        for c in range(wd):
+            out[r, c] = acc[c] > half
+        sub = r - half
+        if sub >= 0:
+            for c in range(wd):
+                acc[c] -= hz[sub, c]
+    return out
+
+
+# ----------------------------------------------------------------------------------------- K = 3 specialisations
+# K = 3 is the paper's hardware and our default. With the K values in scalar registers instead of indexed (H, W, K)
+# loads and stores inside the update, the fused kernels run about twice as fast; the generic kernels above serve
+# every other K. Same equations, same tie rules (tests/test_gmm.py compares both paths).
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _update3(x, wa, wb, wc, ma, mb, mc, va, vb, vc, alpha_w, d2, w0, s0_sq, min_var):
+    """GMM update of one pixel with K = 3 in registers; returns the 9 new parameters and B."""
+    best = -1
+    best_w = -1.0
+    da = x - ma
+    db = x - mb
+    dc = x - mc
+    if da * da <= d2 * va:
+        best = 0
+        best_w = wa
+    if db * db <= d2 * vb and wb > best_w:
+        best = 1
+        best_w = wb
+    if dc * dc <= d2 * vc and wc > best_w:
+        best = 2
+    keep = 1.0 - alpha_w
+    if best == 0:
+        a = min(alpha_w / max(wa, _TINY_WEIGHT), 1.0)
+        wa = keep * wa + alpha_w
+        ma = (1.0 - a) * ma + a * x
+        va = max((1.0 - a) * va + a * da * da, min_var)
+        wb *= keep
+        wc *= keep
+    elif best == 1:
+        a = min(alpha_w / max(wb, _TINY_WEIGHT), 1.0)
+        wb = keep * wb + alpha_w
+        mb = (1.0 - a) * mb + a * x
+        vb = max((1.0 - a) * vb + a * db * db, min_var)
+        wa *= keep
+        wc *= keep
+    elif best == 2:
+        a = min(alpha_w / max(wc, _TINY_WEIGHT), 1.0)
+        wc = keep * wc + alpha_w
+        mc = (1.0 - a) * mc + a * x
+        vc = max((1.0 - a) * vc + a * dc * dc, min_var)
+        wa *= keep
+        wb *= keep
+    else:  # no match: the smallest weight is replaced, ties → the highest k
+        if wc <= min(wa, wb):
+            wc, mc, vc = w0, x, s0_sq
+        elif wb <= wa:
+            wb, mb, vb = w0, x, s0_sq
+        else:
+            wa, ma, va = w0, x, s0_sq
+    total = wa + wb + wc
+    if total > 0.0:
+        inv = 1.0 / total
+        wa *= inv
+        wb *= inv
+        wc *= inv
+    b = wa * ma + wb * mb + wc * mc
+    return wa, wb, wc, ma, mb, mc, va, vb, vc, b
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _store3(w2, m2, v2, r, c, wa, wb, wc, ma, mb, mc, va, vb, vc):
+    w2[r, c, 0] = wa
+    w2[r, c, 1] = wb
+    w2[r, c, 2] = wc
+    m2[r, c, 0] = ma
+    m2[r, c, 1] = mb
+    m2[r, c, 2] = mc
+    v2[r, c, 0] = va
+    v2[r, c, 1] = vb
+    v2[r, c, 2] = vc
+
+
+@njit(cache=True, nogil=True)
+def step_integer3(w, m, v, w2, m2, v2, frame, bw, n_x, n_y, alpha_w, d2, t, w0, s0_sq, min_var):
+    """``step_integer`` for K = 3 (same arguments and semantics)."""
+    h, wd, _ = w.shape
+    for r in range(h):
+        sr = r + n_y
+        row_ok = 0 <= sr < h
+        fr = r + 1 if r + 1 < h else h - 1
+        for c in range(wd):
+            x = np.float64(frame[r, c])
+            sc = c + n_x
+            if row_ok and 0 <= sc < wd:
+                wa, wb, wc = np.float64(w[sr, sc, 0]), np.float64(w[sr, sc, 1]), np.float64(w[sr, sc, 2])
+                ma, mb, mc = np.float64(m[sr, sc, 0]), np.float64(m[sr, sc, 1]), np.float64(m[sr, sc, 2])
+                va, vb, vc = np.float64(v[sr, sc, 0]), np.float64(v[sr, sc, 1]), np.float64(v[sr, sc, 2])
+            else:
+                xf = np.float64(frame[fr, c + 1 if c + 1 < wd else wd - 1])
+                wa = wb = wc = w0
+                ma = mb = mc = xf
+                va = vb = vc = s0_sq
+            wa, wb, wc, ma, mb, mc, va, vb, vc, b = _update3(x, wa, wb, wc, ma, mb, mc, va, vb, vc,
+                                                             alpha_w, d2, w0, s0_sq, min_var)
+            _store3(w2, m2, v2, r, c, wa, wb, wc, ma, mb, mc, va, vb, vc)
+            bw[r, c] = 1 if abs(x - b) > t else 0
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _lerp2(p, r0, c0, r1, c1, k, f_x, gx, f_y, gy):
+    return f_y * (f_x * p[r0, c0, k] + gx * p[r0, c1, k]) + gy * (f_x * p[r1, c0, k] + gx * p[r1, c1, k])
+
+
+@njit(cache=True, nogil=True)
+def step_interp3(w, m, v, w2, m2, v2, frame, bw, i_x, i_y, f_x, f_y, alpha_w, d2, t, w0, s0_sq, min_var):
+    """``step_interp`` for K = 3 (same arguments and semantics); the border band falls back to the generic path."""
+    h, wd, _ = w.shape
+    gx = 1.0 - f_x
+    gy = 1.0 - f_y
+    for r in range(h):
+        sr0 = r + i_y - 1
+        sr1 = sr0 + 1
+        interior_rows = 0 <= sr0 and sr1 < h
+        for c in range(wd):
+            x = np.float64(frame[r, c])
+            sc0 = c + i_x - 1
+            sc1 = sc0 + 1
+            if interior_rows and 0 <= sc0 and sc1 < wd:
+                wa = _lerp2(w, sr0, sc0, sr1, sc1, 0, f_x, gx, f_y, gy)
+                wb = _lerp2(w, sr0, sc0, sr1, sc1, 1, f_x, gx, f_y, gy)
+                wc = _lerp2(w, sr0, sc0, sr1, sc1, 2, f_x, gx, f_y, gy)
+                ma = _lerp2(m, sr0, sc0, sr1, sc1, 0, f_x, gx, f_y, gy)
+                mb = _lerp2(m, sr0, sc0, sr1, sc1, 1, f_x, gx, f_y, gy)
+                mc = _lerp2(m, sr0, sc0, sr1, sc1, 2, f_x, gx, f_y, gy)
+                va = _lerp2(v, sr0, sc0, sr1, sc1, 0, f_x, gx, f_y, gy)
+                vb = _lerp2(v, sr0, sc0, sr1, sc1, 1, f_x, gx, f_y, gy)
+                vc = _lerp2(v, sr0, sc0, sr1, sc1, 2, f_x, gx, f_y, gy)
+            else:
+                vals = np.empty(9)
+                for which in range(3):
+                    arr = w if which == 0 else (m if which == 1 else v)
+                    for k in range(3):
+                        s00 = _s_value(arr, frame, sr0, sc0, k, h, wd, c, r, w0, s0_sq, which)
+                        s10 = _s_value(arr, frame, sr0, sc1, k, h, wd, c + 1, r, w0, s0_sq, which)
+                        s01 = _s_value(arr, frame, sr1, sc0, k, h, wd, c, r + 1, w0, s0_sq, which)
+                        s11 = _s_value(arr, frame, sr1, sc1, k, h, wd, c + 1, r + 1, w0, s0_sq, which)
+                        vals[which * 3 + k] = f_y * (f_x * s00 + gx * s10) + gy * (f_x * s01 + gx * s11)
+                wa, wb, wc, ma, mb, mc, va, vb, vc = (vals[0], vals[1], vals[2], vals[3], vals[4], vals[5],
+                                                      vals[6], vals[7], vals[8])
+            wa, wb, wc, ma, mb, mc, va, vb, vc, b = _update3(x, wa, wb, wc, ma, mb, mc, va, vb, vc,
+                                                             alpha_w, d2, w0, s0_sq, min_var)
+            _store3(w2, m2, v2, r, c, wa, wb, wc, ma, mb, mc, va, vb, vc)
+            bw[r, c] = 1 if abs(x - b) > t else 0
+
+
+# ------------------------------------------------------------------------------ row-separable interpolation (sw)
+# The x interpolation (eqs. 12–14) of one S row is a contiguous 1-D lerp over W·K floats with the neighbour K floats
+# further on, and the y interpolation (eqs. 15–17) of two Sx rows is another; written as flat loops over slices
+# (indices provably non-negative, so no wrap-around checks) LLVM vectorises both, 6× faster than per-pixel gathers.
+# Each S row's Sx is computed once and used by the two output rows that need it (rolling buffers). The interpolation
+# runs in float32 arithmetic (the model's precision); the GMM update stays float64 in registers.
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _sx_fill_column(plane, which, frame, sr, b, c, i_x, fx, gx, w0, s0_sq, out):
+    """Sx(c, b) of one column whose S samples are (partly) fill, into the flat row ``out``. Written out per plane
+    rather than through ``_s_value``: the generic path cost ~0.6 ms per 640×480 frame for these few columns."""
+    h, wd, k_n = plane.shape
+    sc0 = c + i_x - 1
+    row_ok = 0 <= sr < h
+    ok0 = row_ok and 0 <= sc0 < wd
+    ok1 = row_ok and 0 <= sc0 + 1 < wd
+    if which == 0:
+        f0 = np.float32(w0)
+        f1 = f0
+    elif which == 2:
+        f0 = np.float32(s0_sq)
+        f1 = f0
+    else:  # m: the current pixel at the S position, clamped to the frame
+        rr = b if b < h else h - 1
+        f0 = np.float32(frame[rr, c if c < wd else wd - 1])
+        f1 = np.float32(frame[rr, c + 1 if c + 1 < wd else wd - 1])
+    for k in range(k_n):
+        s0 = plane[sr, sc0, k] if ok0 else f0
+        s1 = plane[sr, sc0 + 1, k] if ok1 else f1
+        out[c * k_n + k] = fx * s0 + gx * s1
+
+
+@njit(cache=True, nogil=True)
+def _sx_row(plane, which, frame, b, i_x, i_y, fx, gx, w0, s0_sq, out):
+    """Sx(u, b) for u in 0..W-1 (eqs. 12–14) of one plane ((H, W, K) float32) into ``out`` (flat (W·K,) float32).
+    ``fx``, ``gx`` = f_x, 1 - f_x as float32."""
+    h, wd, k_n = plane.shape
+    sr = b + i_y - 1
+    lo = wd
+    hi = wd  # columns lo..hi-1 have both S samples inside the model
+    if 0 <= sr < h:
+        a = max(0, 1 - i_x)
+        z = min(wd, wd - i_x)
+        if z > a:
+            lo = a
+            hi = z
+            row = plane[sr].reshape(-1)
+            src0 = row[(lo + i_x - 1) * k_n:(hi + i_x - 1) * k_n]
+            src1 = row[(lo + i_x) * k_n:(hi + i_x) * k_n]
+            dst = out[lo * k_n:hi * k_n]
+            for j in range(dst.size):
+                dst[j] = fx * src0[j] + gx * src1[j]
+    for c in range(lo):
+        _sx_fill_column(plane, which, frame, sr, b, c, i_x, fx, gx, w0, s0_sq, out)
+    for c in range(hi, wd):
+        _sx_fill_column(plane, which, frame, sr, b, c, i_x, fx, gx, w0, s0_sq, out)
+
+
+@njit(cache=True, nogil=True)
+def step_interp_rows(w, m, v, w2, m2, v2, frame, bw, i_x, i_y, f_x, f_y, alpha_w, d2, t, w0, s0_sq, min_var):
+    """``step_interp`` computed row-separably with float32 interpolation (same arguments; equal to it within
+    float32 rounding, ~1e-7 relative; tests/test_gmm.py compares them)."""
+    h, wd, k_n = w.shape
+    n = wd * k_n
+    fx = np.float32(f_x)
+    gx = np.float32(1.0 - f_x)
+    fy = np.float32(f_y)
+    gy = np.float32(1.0 - f_y)
+    cur = np.empty((3, n), np.float32)
+    nxt = np.empty((3, n), np.float32)
+    for which in range(3):
+        arr = w if which == 0 else (m if which == 1 else v)
+        _sx_row(arr, which, frame, 0, i_x, i_y, fx, gx, w0, s0_sq, cur[which])
+    for r in range(h):
+        for which in range(3):
+            arr = w if which == 0 else (m if which == 1 else v)
+            _sx_row(arr, which, frame, r + 1, i_x, i_y, fx, gx, w0, s0_sq, nxt[which])
+        if k_n == 3:
+            # y interpolation read straight from the two Sx rows into registers, then the update: the
+            # interpolated model never goes through memory (measured ~1.5–2.5× faster than staging it in w2)
+            cw, cm, cv = cur[0], cur[1], cur[2]
+            nw, nm, nv = nxt[0], nxt[1], nxt[2]
+            frow = frame[r]
+            brow = bw[r]
+            for c in range(wd):
+                x = np.float64(frow[c])
+                j = c * 3
+                wa = np.float64(fy * cw[j] + gy * nw[j])
+                wb = np.float64(fy * cw[j + 1] + gy * nw[j + 1])
+                wc = np.float64(fy * cw[j + 2] + gy * nw[j + 2])
+                ma = np.float64(fy * cm[j] + gy * nm[j])
+                mb = np.float64(fy * cm[j + 1] + gy * nm[j + 1])
+                mc = np.float64(fy * cm[j + 2] + gy * nm[j + 2])
+                va = np.float64(fy * cv[j] + gy * nv[j])
+                vb = np.float64(fy * cv[j + 1] + gy * nv[j + 1])
+                vc = np.float64(fy * cv[j + 2] + gy * nv[j + 2])
+                wa, wb, wc, ma, mb, mc, va, vb, vc, b = _update3(x, wa, wb, wc, ma, mb, mc, va, vb, vc,
+                                                                 alpha_w, d2, w0, s0_sq, min_var)
+                _store3(w2, m2, v2, r, c, wa, wb, wc, ma, mb, mc, va, vb, vc)
+                brow[c] = 1 if abs(x - b) > t else 0
+        else:
+            for which in range(3):
+                dst = (w2 if which == 0 else (m2 if which == 1 else v2))[r].reshape(-1)
+                c0 = cur[which]
+                c1 = nxt[which]
+                for j in range(n):
+                    dst[j] = fy * c0[j] + gy * c1[j]
+            for c in range(wd):
+                x = np.float64(frame[r, c])
+                b = _gmm_update_pixel(w2, m2, v2, r, c, x, k_n, alpha_w, d2, w0, s0_sq, min_var)
+                bw[r, c] = 1 if abs(x - b) > t else 0
+        cur, nxt = nxt, cur

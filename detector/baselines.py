@@ -1,0 +1,174 @@
+"""Reference detectors beside the paper's: OpenCV MOG2 (no compensation), HOMO (image-based compensation of the same
+GMM by a feature-track homography) and an oracle that reads the ground truth. All use detector/postprocess.py.
+"""
+
+from __future__ import annotations
+
+import time
+
+import cv2
+import numpy as np
+
+from detector import _kernels
+from detector.base import as_camera_frame, check_motion
+from detector.params import GmmParams
+from detector.postprocess import find_objects, two_1d_median
+from detector.types import Box, CameraFrame, Detections, DetectorStats, FrameMotion
+
+
+class Mog2Detector:
+    """OpenCV's BackgroundSubtractorMOG2 on the gray frame, shadows off, no compensation (motion is validated,
+    then ignored), followed by the shared median filters and object finder.
+
+    ``history`` (frames), ``var_threshold`` (squared Mahalanobis distance), ``learning_rate`` (-1: OpenCV's
+    automatic 1/history), ``median_window``, ``min_area_px`` (as GmmParams).
+    """
+
+    name = "mog2"
+
+    def __init__(self, history: int = 500, var_threshold: float = 16.0, learning_rate: float = -1.0,
+                 median_window: int = GmmParams.median_window, min_area_px: int = GmmParams.min_area_px):
+        if history < 1 or var_threshold <= 0 or median_window < 1 or median_window % 2 == 0 or min_area_px < 1:
+            raise ValueError(f"Mog2Detector: expected history >= 1, var_threshold > 0, odd median_window >= 1, "
+                             f"min_area_px >= 1, found {history}, {var_threshold}, {median_window}, {min_area_px}")
+        self.history, self.var_threshold, self.learning_rate = int(history), float(var_threshold), learning_rate
+        self.median_window, self.min_area_px = int(median_window), int(min_area_px)
+        self.reset()
+
+    def reset(self) -> None:
+        self._mog = cv2.createBackgroundSubtractorMOG2(history=self.history, varThreshold=self.var_threshold,
+                                                       detectShadows=False)
+        self._shape: tuple[int, int] | None = None
+
+    def process(self, frame: CameraFrame | np.ndarray, motion: FrameMotion | None) -> Detections:
+        t0 = time.perf_counter()
+        frame = as_camera_frame(frame, self._shape)
+        check_motion(motion)
+        self._shape = frame.gray.shape
+        fg = self._mog.apply(frame.gray, learningRate=self.learning_rate)
+        mask = two_1d_median(fg > 0, self.median_window)
+        boxes = find_objects(mask, self.min_area_px)
+        return Detections(mask, boxes, DetectorStats(int(np.count_nonzero(mask)), len(boxes),
+                                                     time.perf_counter() - t0))
+
+
+class HomographyGmmDetector:
+    """``homo``: the GMM of ``gmm``/``sw`` compensated by image registration instead of the IMU (the paper's HOMO
+    row): Shi–Tomasi corners of the previous frame tracked into the current one by pyramidal Lucas–Kanade, a RANSAC
+    homography previous → current, and every (H, W, K) model plane warped by it (cv2.warpPerspective, bilinear;
+    the uncovered border gets the fill of docs/algorithm.md: w0, s0², m = the current pixel). Then the same GMM
+    update, median filters and object finder. The motion argument is validated and ignored.
+
+    Falls back to the identity warp when fewer than ``min_inliers`` tracks support a homography (counted in
+    ``fallback_frames``).
+    """
+
+    name = "homo"
+
+    def __init__(self, params: GmmParams | None = None, *, max_corners: int = 400, min_inliers: int = 12,
+                 ransac_threshold_px: float = 2.0, **param_kwargs):
+        if params is not None and param_kwargs:
+            raise ValueError(f"HomographyGmmDetector: expected params or keyword parameters, found both "
+                             f"({sorted(param_kwargs)})")
+        self.params = params if params is not None else GmmParams.from_kwargs(**param_kwargs)
+        self.max_corners, self.min_inliers, self.ransac_threshold_px = max_corners, min_inliers, ransac_threshold_px
+        self.reset()
+
+    def reset(self) -> None:
+        self._shape: tuple[int, int] | None = None
+        self._prev: np.ndarray | None = None
+        self._w = self._m = self._v = None
+        self.fallback_frames = 0
+        self.last_homography = np.eye(3)
+
+    def _homography(self, prev: np.ndarray, cur: np.ndarray) -> np.ndarray:
+        pts = cv2.goodFeaturesToTrack(prev, maxCorners=self.max_corners, qualityLevel=0.01, minDistance=8,
+                                      blockSize=7)
+        if pts is None or len(pts) < self.min_inliers:
+            self.fallback_frames += 1
+            return np.eye(3)
+        nxt, status, _err = cv2.calcOpticalFlowPyrLK(prev, cur, pts, None, winSize=(21, 21), maxLevel=3)
+        ok = status.reshape(-1) == 1
+        if int(ok.sum()) < self.min_inliers:
+            self.fallback_frames += 1
+            return np.eye(3)
+        h, inl = cv2.findHomography(pts[ok], nxt[ok], cv2.RANSAC, self.ransac_threshold_px)
+        if h is None or inl is None or int(inl.sum()) < self.min_inliers:
+            self.fallback_frames += 1
+            return np.eye(3)
+        return h
+
+    def _warp(self, plane: np.ndarray, hmat: np.ndarray, border: float) -> np.ndarray:
+        hgt, wid, k = plane.shape
+        parts = [plane[..., i:i + 4] for i in range(0, k, 4)]  # warpPerspective takes at most 4 channels
+        out = [cv2.warpPerspective(np.ascontiguousarray(p), hmat, (wid, hgt), flags=cv2.INTER_LINEAR,
+                                   borderMode=cv2.BORDER_CONSTANT, borderValue=(border,) * 4) for p in parts]
+        out = [o[..., None] if o.ndim == 2 else o for o in out]
+        return np.ascontiguousarray(np.concatenate(out, axis=2), dtype=np.float32)
+
+    def process(self, frame: CameraFrame | np.ndarray, motion: FrameMotion | None) -> Detections:
+        t0 = time.perf_counter()
+        frame = as_camera_frame(frame, self._shape)
+        check_motion(motion)
+        gray = np.ascontiguousarray(frame.gray)
+        p = self.params
+        if self._w is None:
+            h, w = gray.shape
+            self._shape = (h, w)
+            self._w, self._m, self._v = (np.empty((h, w, p.k), np.float32) for _ in range(3))
+            _kernels.gmm_init(self._w, self._m, self._v, gray, p.s0_sq)
+            self._prev = gray
+            return Detections(np.zeros(gray.shape, bool), (), DetectorStats(0, 0, time.perf_counter() - t0))
+        hmat = self._homography(self._prev, gray)
+        self.last_homography = hmat
+        w = self._warp(self._w, hmat, p.w0)
+        v = self._warp(self._v, hmat, p.s0_sq)
+        m = self._warp(self._m, hmat, 0.0)
+        # the band the warp has (partly) no source for gets the fill; its m is the current pixel
+        cover = cv2.warpPerspective(np.ones(gray.shape, np.float32), hmat, (gray.shape[1], gray.shape[0]),
+                                    flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0.0)
+        uncovered = cover < 0.999
+        m[uncovered] = gray[uncovered, None].astype(np.float32)
+        w[uncovered] = p.w0
+        v[uncovered] = p.s0_sq
+        bw = np.empty(gray.shape, np.uint8)
+        step = _kernels.step_integer3 if p.k == 3 else _kernels.step_integer
+        # the same GMM update as gmm/sw (n = 0: no further shift), written into the model arrays it replaces
+        step(w, m, v, self._w, self._m, self._v, gray, bw, 0, 0, p.alpha_w, p.d * p.d, p.t, p.w0, p.s0_sq,
+             p.min_var)
+        self._prev = gray
+        mask = two_1d_median(bw, p.median_window)
+        boxes = find_objects(mask, p.min_area_px)
+        return Detections(mask, boxes, DetectorStats(int(np.count_nonzero(mask)), len(boxes),
+                                                     time.perf_counter() - t0))
+
+
+class OracleDetector:
+    """``oracle`` — NOT A DETECTOR: returns the ground truth (mask = instance ids > 0, boxes = the frame's
+    ground-truth object boxes). For fast policy work and as the upper bound in reports, where it is always labelled
+    as the oracle. Needs CameraFrames with ``instance_ids``; raises ValueError on a bare image."""
+
+    name = "oracle"
+    is_oracle = True
+
+    def __init__(self, min_area_px: int = 1):
+        self.min_area_px = int(min_area_px)
+        self._shape: tuple[int, int] | None = None
+
+    def reset(self) -> None:
+        self._shape = None
+
+    def process(self, frame: CameraFrame | np.ndarray, motion: FrameMotion | None) -> Detections:
+        t0 = time.perf_counter()
+        frame = as_camera_frame(frame, self._shape)
+        check_motion(motion)
+        if frame.instance_ids is None:
+            raise ValueError(f"oracle: frame {frame.index}: expected ground truth (instance_ids), found none "
+                             f"(the oracle only runs on simulated recordings)")
+        self._shape = frame.gray.shape
+        mask = np.asarray(frame.instance_ids) > 0
+        boxes = sorted((Box(o.box.x0, o.box.y0, o.box.x1, o.box.y1, o.box.area_px) for o in frame.objects
+                        if o.box.area_px >= self.min_area_px or o.visible_px >= self.min_area_px),
+                       key=lambda b: (b.y0, b.x0, b.y1, b.x1, b.area_px))
+        return Detections(mask, tuple(boxes), DetectorStats(int(np.count_nonzero(mask)), len(boxes),
+                                                            time.perf_counter() - t0))

@@ -1,0 +1,98 @@
+"""Detector speed for ``uavtb bench`` (sim/bench.py merges ``run_benchmarks(quick)`` into its report).
+
+Frames/s of the full ``sw`` and ``sw-carry`` pipelines (compensation + GMM + median filters + object finder) and
+of OpenCV's MOG2 ``apply()`` alone, all single-threaded (``cv2.setNumThreads(1)``; the numba kernels are serial),
+on the same frames (a synthetic textured background moved by smooth sub-pixel motion, with small moving objects),
+at 640×480 and 1280×720. Each round times every detector once on all frames in turn; the reported figures are
+medians over rounds, and the ratios are medians of the same-round ratios (the machine is shared: rounds differ
+more than detectors within a round).
+"""
+
+from __future__ import annotations
+
+import time
+
+import cv2
+import numpy as np
+
+from detector.base import make_detector
+from detector.evaluation import SyntheticConfig, synthetic_sequence
+from detector.params import GmmParams
+
+SIZES = ((640, 480), (1280, 720))
+TIMED = ("sw", "sw-carry", "mog2")
+
+
+def _time_detector(name: str, frames, motions) -> float:
+    """Frames/s of ``process`` over frames[1:] (frame 0 initialises the model and is not timed)."""
+    det = make_detector(name)
+    det.process(frames[0], motions[0])
+    t0 = time.perf_counter()
+    for fr, mo in zip(frames[1:], motions[1:], strict=True):
+        det.process(fr, mo)
+    return (len(frames) - 1) / (time.perf_counter() - t0)
+
+
+def _time_mog2_apply(frames) -> float:
+    """OpenCV MOG2 ``apply()`` alone (no post-processing), frames/s."""
+    mog = cv2.createBackgroundSubtractorMOG2(detectShadows=False)
+    mog.apply(frames[0])
+    t0 = time.perf_counter()
+    for fr in frames[1:]:
+        mog.apply(fr)
+    return (len(frames) - 1) / (time.perf_counter() - t0)
+
+
+def model_bytes_per_px() -> dict[str, int]:
+    """Model state per pixel. sw / sw-carry / gmm: w, m, s² per Gaussian, float32 (the double buffer doubles it
+    while a frame is processed). mog2: OpenCV's gray layout, 5 Gaussians × (weight, mean, variance) float32 plus
+    one byte of mode count (its defaults)."""
+    k = GmmParams().k
+    return {"sw": 3 * k * 4, "sw-carry": 3 * k * 4, "gmm": 3 * k * 4, "mog2": 5 * 3 * 4 + 1}
+
+
+def run_benchmarks(quick: bool = False) -> dict:
+    """``{"json": {"detector_fps": {...}, "detector_fps_ratio_vs_mog2": {...}, "model_bytes_per_px": {...}},
+    "table": markdown}``."""
+    prev_threads = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    try:
+        n_frames, rounds = (12, 3) if quick else (40, 5)
+        fps: dict[str, dict[str, float]] = {n: {} for n in TIMED}
+        ratios: dict[str, dict[str, float]] = {n: {} for n in TIMED if n != "mog2"}
+        for w, h in SIZES:
+            key = f"{w}x{h}"
+            seq = synthetic_sequence(SyntheticConfig(width_px=w, height_px=h, n_frames=n_frames, seed=11))
+            frames = [f.gray for f in seq]
+            motions = [f.true_motion for f in seq]
+            runs: dict[str, list[float]] = {n: [] for n in TIMED}
+            for _ in range(rounds):
+                runs["mog2"].append(_time_mog2_apply(frames))
+                runs["sw"].append(_time_detector("sw", frames, motions))
+                runs["sw-carry"].append(_time_detector("sw-carry", frames, motions))
+            for n in TIMED:
+                fps[n][key] = float(np.median(runs[n]))
+            for n in ratios:
+                ratios[n][key] = float(np.median(np.array(runs[n]) / np.array(runs["mog2"])))
+    finally:
+        cv2.setNumThreads(prev_threads)
+    bpp = model_bytes_per_px()
+    lines = ["| detector | " + " | ".join(f"{w}×{h} frames/s (× MOG2)" for w, h in SIZES) + " | model bytes/px |",
+             "|---|" + "---|" * len(SIZES) + "---|"]
+    for n in TIMED:
+        cells = []
+        for w, h in SIZES:
+            key = f"{w}x{h}"
+            r = ratios.get(n, {}).get(key, 1.0)
+            cells.append(f"{fps[n][key]:.1f} (×{r:.2f})")
+        label = "mog2 (OpenCV apply() alone)" if n == "mog2" else f"{n} (full pipeline)"
+        lines.append(f"| {label} | " + " | ".join(cells) + f" | {bpp[n]} |")
+    table = ("Detectors, single thread, same synthetic frames; medians of "
+             f"{rounds} rounds of {n_frames - 1} frames; ratios are medians of same-round ratios.\n\n"
+             + "\n".join(lines) + "\n")
+    return {"json": {"detector_fps": fps, "detector_fps_ratio_vs_mog2": ratios, "model_bytes_per_px": bpp},
+            "table": table}
+
+
+if __name__ == "__main__":
+    print(run_benchmarks(quick=False)["table"])

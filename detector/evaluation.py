@@ -1,0 +1,368 @@
+"""Running detectors over sequences and scoring them: recordings (detector/recording.py) or synthetic sequences.
+
+``evaluate_sequences`` runs every named detector frame by frame over each sequence (each frame is read once and
+given to all detectors), with the motion from the IMU EKF (``MotionSource.IMU``, the default) or the recorded true
+shift (``MotionSource.TRUTH``, to tell estimator errors from detector errors), scores them (detector/scoring.py),
+measures frames/s of ``process`` alone, and optionally compares pairs of detectors mask by mask and box by box
+(``fixed~rtl`` whenever both run).
+
+``synthetic_sequence`` makes a textured background translated by smooth IMU-like sub-pixel motion, with small moving
+objects and sensor noise, with exact ground truth: used by the unit tests and the benchmark.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import time
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from detector.base import make_detector
+from detector.errors import RecordingError
+from detector.scoring import DetectionScore, DetectionScorer, MotionError, motion_error, pool_scores
+from detector.types import (
+    Box,
+    CameraFrame,
+    CameraIntrinsics,
+    Detections,
+    FrameMotion,
+    GroundTruthObject,
+    IntruderKind,
+)
+
+ORACLE_NAMES = frozenset({"oracle"})
+# detectors that use the motion argument (the others ignore it: their ego-motion error is not theirs to report)
+MOTION_USING = frozenset({"sw", "sw-carry", "fixed", "rtl"})
+
+
+class MotionSource(enum.Enum):
+    IMU = "imu"  # EgoMotionEstimator on the recording's IMU samples (what a flight has)
+    TRUTH = "truth"  # the recorded true background shift (simulated recordings only)
+
+
+def display_name(name: str) -> str:
+    """Detector name as printed in reports: the oracle is always marked as such."""
+    return f"{name} (ORACLE: ground truth)" if name in ORACLE_NAMES else name
+
+
+# -------------------------------------------------------------------------------------------- synthetic sequences
+@dataclass(frozen=True)
+class SyntheticConfig:
+    """A synthetic sequence: ``n_frames`` of ``width_px`` × ``height_px``; background motion per frame
+    dx = amp_x·sin(2π t / period) + drift_x (pixels, t in frames; likewise y with a quarter-period phase); 0 for a
+    static camera. ``objects`` square intruders of ``object_size_px`` moving ``object_speed_px`` per frame.
+    ``texture_sigma_px``: blur of the noise texture (smaller = sharper background)."""
+
+    width_px: int = 320
+    height_px: int = 240
+    n_frames: int = 60
+    amp_x_px: float = 2.5
+    amp_y_px: float = 1.2
+    drift_x_px: float = 0.4
+    drift_y_px: float = -0.2
+    period_frames: float = 40.0
+    objects: int = 3
+    object_size_px: int = 8
+    object_speed_px: float = 1.5
+    texture_sigma_px: float = 2.0
+    noise_dn: float = 1.5
+    first_object_frame: int = 3  # objects enter after the model is initialised (else they leave ghosts)
+    seed: int = 0
+
+
+def synthetic_sequence(cfg: SyntheticConfig = SyntheticConfig()) -> list[CameraFrame]:
+    """Frames (gray (H, W) uint8, instance_ids, objects, true_motion) of a translated texture with moving squares.
+
+    A background point at texture position X is seen at X + c_t, c_t = Σ d (so the true motion of frame t is d_t,
+    docs/algorithm.md's sign); frames are sampled from the texture by bilinear interpolation at the exact offset.
+    """
+    rng = np.random.default_rng(cfg.seed)
+    h, w = cfg.height_px, cfg.width_px
+    t = np.arange(cfg.n_frames, dtype=float)
+    dx = cfg.amp_x_px * np.sin(2 * np.pi * t / cfg.period_frames) + cfg.drift_x_px
+    dy = cfg.amp_y_px * np.sin(2 * np.pi * t / cfg.period_frames + np.pi / 2) + cfg.drift_y_px
+    dx[0] = dy[0] = 0.0
+    cx, cy = np.cumsum(dx), np.cumsum(dy)
+    margin = int(math.ceil(max(np.abs(cx).max(), np.abs(cy).max()))) + 8
+    th, tw = h + 2 * margin, w + 2 * margin
+    tex = cv2.GaussianBlur(rng.normal(0.0, 1.0, (th, tw)).astype(np.float32), (0, 0), cfg.texture_sigma_px)
+    tex += cv2.GaussianBlur(rng.normal(0.0, 1.0, (th, tw)).astype(np.float32), (0, 0), 4 * cfg.texture_sigma_px) * 2
+    tex = cv2.normalize(tex, None, 40.0, 200.0, cv2.NORM_MINMAX)
+    objs = []
+    for i in range(cfg.objects):
+        ang = rng.uniform(0, 2 * np.pi)
+        objs.append((rng.uniform(0.2 * w, 0.8 * w), rng.uniform(0.2 * h, 0.8 * h),
+                     cfg.object_speed_px * math.cos(ang), cfg.object_speed_px * math.sin(ang),
+                     15.0 if i % 2 == 0 else 245.0))
+    intr = CameraIntrinsics.from_hfov(w, h, 70.0)
+    frames = []
+    for i in range(cfg.n_frames):
+        # image(u) = tex(u - c_t + margin): warpAffine with the inverse map
+        m = np.float32([[1, 0, margin - cx[i]], [0, 1, margin - cy[i]]])
+        img = cv2.warpAffine(tex, m, (w, h), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP)
+        ids = np.zeros((h, w), np.int32)
+        gts = []
+        for j, (x0, y0, vx, vy, val) in enumerate(objs if i >= cfg.first_object_frame else ()):
+            # bounce inside the frame so every object stays visible
+            px = x0 + vx * i
+            py = y0 + vy * i
+            span_x, span_y = w - cfg.object_size_px - 2, h - cfg.object_size_px - 2
+            px = abs((px - 1) % (2 * span_x) - span_x) + 1
+            py = abs((py - 1) % (2 * span_y) - span_y) + 1
+            c0, r0 = int(round(px)), int(round(py))
+            c1, r1 = c0 + cfg.object_size_px - 1, r0 + cfg.object_size_px - 1
+            img[r0:r1 + 1, c0:c1 + 1] = val
+            ids[r0:r1 + 1, c0:c1 + 1] = j + 1
+            n = cfg.object_size_px**2
+            gts.append(GroundTruthObject(j + 1, IntruderKind.UAV, Box(c0, r0, c1, r1, n), 50.0 + 10 * j,
+                                         ((c0 + c1) / 2, (r0 + r1) / 2), n))
+        img = img + rng.normal(0.0, cfg.noise_dn, img.shape)
+        gray = np.clip(np.rint(img), 0, 255).astype(np.uint8)
+        frames.append(CameraFrame(index=i, t_s=i / 30.0, gray=gray, instance_ids=ids, objects=tuple(gts),
+                                  intrinsics=intr, true_motion=FrameMotion(float(dx[i]), float(dy[i]))))
+    return frames
+
+
+# ------------------------------------------------------------------------------------------------- sequences
+@dataclass(frozen=True)
+class FrameSource:
+    """What the evaluator runs on: a name, a frame iterator factory, per-frame IMU-estimated motion (or None)."""
+
+    name: str
+    n_frames: int
+    frames: Callable[[], Iterator[CameraFrame]]  # a fresh iterator over the frames per call
+    imu_motions: tuple[FrameMotion, ...] | None = None
+    has_ground_truth: bool = True  # instance masks present (the oracle and the pixel scores need them)
+
+
+def sequence_from_frames(name: str, frames: Sequence[CameraFrame],
+                         imu_motions: Sequence[FrameMotion] | None = None) -> FrameSource:
+    """Wrap in-memory frames (e.g. ``synthetic_sequence``) for ``evaluate_sequences``."""
+    return FrameSource(name, len(frames), lambda: iter(frames), None if imu_motions is None else tuple(imu_motions))
+
+
+def sequence_from_recording(path) -> FrameSource:
+    """Open a recording (raises RecordingError when malformed) and run the IMU EKF over its IMU log."""
+    from detector.egomotion import estimate_recording_motions
+    from detector.recording import read_recording
+
+    rec = read_recording(path)
+    motions = tuple(estimate_recording_motions(rec))
+    name = rec.scenario_name or str(path)
+
+    def frames() -> Iterator[CameraFrame]:
+        for i in range(rec.n_frames):
+            yield rec.frame(i)
+
+    return FrameSource(name, rec.n_frames, frames, motions, has_ground_truth=rec.has_masks)
+
+
+# ------------------------------------------------------------------------------------------------- evaluation
+@dataclass(frozen=True)
+class Agreement:
+    """Frame-by-frame comparison of two detectors: pixels whose masks differ, frames whose box lists differ
+    (``differing_boxes`` counts boxes in either list without an identical box in the other)."""
+
+    differing_pixels: int
+    differing_boxes: int
+    frames: int
+    frames_identical: int
+
+
+@dataclass(frozen=True)
+class DetectorRun:
+    """One detector on one sequence: its score and speed (frames / total process time)."""
+
+    detector: str
+    score: DetectionScore
+    frames: int
+    process_time_s: float
+
+    @property
+    def fps(self) -> float:
+        return self.frames / self.process_time_s if self.process_time_s > 0 else float("inf")
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Runs per sequence and detector, pooled scores, ego-motion error per sequence, and pairwise agreement."""
+
+    detectors: tuple[str, ...]
+    motion_source: MotionSource
+    warmup_frames: int
+    runs: dict[str, dict[str, DetectorRun]] = field(default_factory=dict)  # sequence → detector → run
+    motion_errors: dict[str, MotionError | None] = field(default_factory=dict)  # sequence → estimator error
+    agreement: dict[str, Agreement] = field(default_factory=dict)  # "a~b" → pooled agreement
+
+    def pooled(self, detector: str) -> DetectionScore:
+        return pool_scores([r[detector].score for r in self.runs.values()])
+
+    def pooled_fps(self, detector: str) -> float:
+        frames = sum(r[detector].frames for r in self.runs.values())
+        t = sum(r[detector].process_time_s for r in self.runs.values())
+        return frames / t if t > 0 else float("inf")
+
+    def pooled_motion_error(self) -> MotionError | None:
+        errs = [e for e in self.motion_errors.values() if e is not None and e.frames]
+        if not errs:
+            return None
+        total = errs[0]
+        for e in errs[1:]:
+            total = total + e
+        return total
+
+
+def _boxes_differ(a: tuple[Box, ...], b: tuple[Box, ...]) -> int:
+    sa, sb = set(a), set(b)
+    return len(sa ^ sb)
+
+
+def default_pairs(detectors: Sequence[str]) -> list[tuple[str, str]]:
+    """Pairs compared by default: fixed~rtl when both run (the bit-exactness check of the RTL core)."""
+    return [("fixed", "rtl")] if "fixed" in detectors and "rtl" in detectors else []
+
+
+def evaluate_sequences(sequences: Sequence[FrameSource], detectors: Sequence[str],
+                       motion_source: MotionSource = MotionSource.IMU, warmup_frames: int = 10,
+                       pairs: Sequence[tuple[str, str]] | None = None, detector_params: dict | None = None,
+                       on_frame=None) -> Evaluation:
+    """Run and score ``detectors`` (registry names) on every sequence. ``detector_params``: name → kwargs.
+    ``on_frame(sequence, frame, {name: Detections})``: optional callback (e.g. for writing outputs)."""
+    pairs = list(default_pairs(detectors) if pairs is None else pairs)
+    for a, b in pairs:
+        if a not in detectors or b not in detectors:
+            raise ValueError(f"agreement pair {a}~{b}: expected both among the detectors {list(detectors)}")
+    for seq in sequences:
+        if not seq.has_ground_truth and ORACLE_NAMES & set(detectors):
+            raise RecordingError(f"{seq.name}: the oracle needs ground-truth instance masks (masks/), found none "
+                                 f"(a real flight has none: leave the oracle out)")
+    ev = Evaluation(tuple(detectors), motion_source, warmup_frames)
+    pooled_agree = {f"{a}~{b}": [0, 0, 0, 0] for a, b in pairs}
+    for seq in sequences:
+        dets = {n: make_detector(n, **(detector_params or {}).get(n, {})) for n in detectors}
+        scorers = {n: DetectionScorer(warmup_frames) for n in detectors}
+        times = dict.fromkeys(detectors, 0.0)
+        true_motions: list[FrameMotion | None] = []
+        n = 0
+        for i, frame in enumerate(seq.frames()):
+            if motion_source is MotionSource.TRUTH:
+                if frame.true_motion is None:
+                    raise RecordingError(f"{seq.name}: frame {frame.index}: --motion truth: expected a recorded "
+                                         f"true shift (frames.csv dx_px, dy_px), found none")
+                motion = frame.true_motion
+            else:
+                if seq.imu_motions is None:
+                    raise RecordingError(f"{seq.name}: --motion imu: expected an IMU log, found none")
+                motion = seq.imu_motions[i]
+            true_motions.append(frame.true_motion)
+            out: dict[str, Detections] = {}
+            for name, det in dets.items():
+                t0 = time.perf_counter()
+                out[name] = det.process(frame, motion)
+                times[name] += time.perf_counter() - t0
+                scorers[name].add(frame, out[name])
+            for a, b in pairs:
+                acc = pooled_agree[f"{a}~{b}"]
+                dp = int(np.count_nonzero(out[a].mask != out[b].mask))
+                db = _boxes_differ(out[a].boxes, out[b].boxes)
+                acc[0] += dp
+                acc[1] += db
+                acc[2] += 1
+                acc[3] += int(dp == 0 and db == 0)
+            if on_frame is not None:
+                on_frame(seq, frame, out)
+            n += 1
+        # the estimator's error (whatever motion the detectors were given): IMU estimate against the truth
+        has_truth = any(m is not None for m in true_motions)
+        merr = (motion_error(seq.imu_motions[:n], true_motions) if has_truth and seq.imu_motions is not None
+                else None)
+        ev.motion_errors[seq.name] = merr
+        ev.runs[seq.name] = {}
+        for name in detectors:
+            score = scorers[name].result()
+            if name in MOTION_USING and merr is not None:
+                score = DetectionScore(score.pixels, score.frames_scored, score.object_frames_visible,
+                                       score.object_frames_detected, score.false_alarm_boxes, score.objects, merr)
+            ev.runs[seq.name][name] = DetectorRun(name, score, n, times[name])
+    for key, (dp, db, fr, same) in pooled_agree.items():
+        ev.agreement[key] = Agreement(dp, db, fr, same)
+    return ev
+
+
+# --------------------------------------------------------------------------------------------------- reports
+def _fmt(x: float | None, digits: int = 3) -> str:
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return "–"
+    return f"{x:.{digits}f}"
+
+
+def _table(rows: dict[str, tuple[DetectionScore, float]]) -> str:
+    head = ("| detector | precision | recall | F-measure | objects detected | false alarms/frame | "
+            "ego-motion RMS (px) | frames/s |\n|---|---|---|---|---|---|---|---|")
+    lines = [head]
+    for name, (s, fps) in rows.items():
+        lines.append(f"| {display_name(name)} | {_fmt(s.precision)} | {_fmt(s.recall)} | {_fmt(s.f_measure)} | "
+                     f"{_fmt(s.object_detection_rate)} | {_fmt(s.false_alarms_per_frame, 2)} | "
+                     f"{_fmt(s.ego_motion_rms_px, 3)} | {_fmt(fps, 1)} |")
+    return "\n".join(lines)
+
+
+def markdown_report(ev: Evaluation) -> str:
+    """A Markdown table per sequence and one pooled over all of them."""
+    parts = [f"Motion: {ev.motion_source.value}; warm-up: {ev.warmup_frames} frames; pixel scores pooled over "
+             f"the scored frames (eqs. 18–20); frames/s of process() alone, single thread."]
+    for seq, runs in ev.runs.items():
+        me = ev.motion_errors.get(seq)
+        extra = (f" (ego-motion estimator RMS: dx {me.rms_dx_px:.3f} px, dy {me.rms_dy_px:.3f} px over "
+                 f"{me.frames} frames)" if me is not None and me.frames else "")
+        parts.append(f"### {seq}{extra}\n\n" + _table({n: (r.score, r.fps) for n, r in runs.items()}))
+    if len(ev.runs) > 1:
+        parts.append("### pooled\n\n" + _table({n: (ev.pooled(n), ev.pooled_fps(n)) for n in ev.detectors}))
+    for key, a in ev.agreement.items():
+        parts.append(f"### agreement {key}\n\n{a.frames} frames, {a.frames_identical} identical; differing pixels "
+                     f"{a.differing_pixels}, differing boxes {a.differing_boxes}")
+    return "\n\n".join(parts) + "\n"
+
+
+def _score_json(s: DetectionScore, fps: float, name: str) -> dict:
+    d = {
+        "precision": s.precision, "recall": s.recall, "f_measure": s.f_measure,
+        "tp": s.pixels.tp, "fp": s.pixels.fp, "fn": s.pixels.fn, "frames_scored": s.frames_scored,
+        "object_detection_rate": s.object_detection_rate, "false_alarms_per_frame": s.false_alarms_per_frame,
+        "ego_motion_rms_px": s.ego_motion_rms_px, "fps": fps,
+        "objects": [{"id": o.object_id, "frames_visible": o.frames_visible, "frames_detected": o.frames_detected,
+                     "first_detection_frame": o.first_detection_frame,
+                     "first_detection_range_m": None if math.isnan(o.first_detection_range_m)
+                     else o.first_detection_range_m} for o in s.objects],
+    }
+    if name in ORACLE_NAMES:
+        d["oracle"] = True
+    return d
+
+
+def json_report(ev: Evaluation) -> dict:
+    """``{"detectors": {name: pooled}, "recordings": {seq: {name: ...}}, "ego_motion": .., "agreement": ..}``."""
+    me = ev.pooled_motion_error()
+    out = {
+        "motion": ev.motion_source.value,
+        "warmup_frames": ev.warmup_frames,
+        "detectors": {n: _score_json(ev.pooled(n), ev.pooled_fps(n), n) for n in ev.detectors},
+        "recordings": {seq: {n: _score_json(r.score, r.fps, n) for n, r in runs.items()}
+                       for seq, runs in ev.runs.items()},
+        "ego_motion": {
+            "pooled": None if me is None else {"rms_px": me.rms_px, "rms_dx_px": me.rms_dx_px,
+                                               "rms_dy_px": me.rms_dy_px, "frames": me.frames},
+            "recordings": {seq: None if e is None else {"rms_px": e.rms_px, "rms_dx_px": e.rms_dx_px,
+                                                        "rms_dy_px": e.rms_dy_px, "frames": e.frames}
+                           for seq, e in ev.motion_errors.items()},
+        },
+    }
+    if ev.agreement:
+        out["agreement"] = {k: {"differing_pixels": a.differing_pixels, "differing_boxes": a.differing_boxes,
+                                "frames": a.frames, "frames_identical": a.frames_identical}
+                            for k, a in ev.agreement.items()}
+    return out

@@ -1,0 +1,205 @@
+"""Ego-motion compensation of the GMM model (docs/algorithm.md): signs, indices, fill, interpolation, carry."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from detector import _kernels
+from detector.gmm import CompensationMode, compensate_reference, make_sw, make_sw_carry, split_offset
+from detector.params import GmmParams
+from detector.types import FrameMotion
+
+H, W = 96, 128
+MARGIN = 40
+# per-frame background motion, including negative, fractional and > 1 px shifts
+MOTIONS = [(0.3, -0.7), (-1.6, 0.25), (2.5, -2.2), (-0.5, 1.75), (1.0, 0.0), (-2.35, -1.1), (0.0, 0.6)]
+
+
+def _texture(seed: int = 0, sigma: float = 3.0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    t = cv2.GaussianBlur(rng.normal(0, 1, (H + 2 * MARGIN, W + 2 * MARGIN)).astype(np.float32), (0, 0), sigma)
+    return cv2.normalize(t, None, 30.0, 220.0, cv2.NORM_MINMAX)
+
+
+def _view(tex: np.ndarray, cx: float, cy: float) -> np.ndarray:
+    """The frame when the background has moved by (cx, cy) in total: image(u, v) = tex(u - cx, v - cy), float."""
+    m = np.float32([[1, 0, MARGIN - cx], [0, 1, MARGIN - cy]])
+    return cv2.warpAffine(tex, m, (W, H), flags=cv2.INTER_CUBIC | cv2.WARP_INVERSE_MAP)
+
+
+def test_split_offset_eqs_10_11():
+    for p in (-2.35, -1.0, -0.2, 0.0, 0.4, 1.0, 2.5):
+        i, f = split_offset(p)
+        assert 0.0 <= f < 1.0 and i - f == pytest.approx(p) and i == int(np.ceil(p))
+
+
+def test_reference_compensation_matches_shifted_background():
+    """M'(u, v) = M(u - dx, v - dy): a model holding the previous frame, compensated by the true motion, equals the
+    current frame within interpolation error, for negative, fractional and multi-pixel shifts."""
+    tex = _texture()
+    p = GmmParams()
+    cx = cy = 0.0
+    for dx, dy in MOTIONS:
+        prev = _view(tex, cx, cy)
+        cx, cy = cx + dx, cy + dy
+        cur = _view(tex, cx, cy)
+        m = np.repeat(prev[..., None], 3, axis=2)
+        w = np.tile(np.float32([1, 0, 0]), (H, W, 1))
+        v = np.full((H, W, 3), 50.0, np.float32)
+        _, m2, _ = compensate_reference(w, m, v, np.clip(cur, 0, 255).astype(np.uint8), FrameMotion(dx, dy), p)
+        inner = (slice(4, H - 4), slice(4, W - 4))
+        err = np.abs(m2[..., 0] - cur)[inner]
+        assert err.mean() < 1.0 and err.max() < 4.0, (dx, dy, err.mean(), err.max())
+        # and it is exactly bilinear resampling at (u - dx, v - dy): OpenCV's independent implementation agrees
+        bil = cv2.warpAffine(prev, np.float32([[1, 0, dx], [0, 1, dy]]), (W, H), flags=cv2.INTER_LINEAR)
+        np.testing.assert_allclose(m2[..., 0][inner], bil[inner], atol=2e-3)
+        # the test can fail: the opposite sign is far off
+        _, bad, _ = compensate_reference(w, m, v, cur.astype(np.uint8), FrameMotion(-dx, -dy), p)
+        assert np.abs(bad[..., 0] - cur)[inner].mean() > 3 * max(err.mean(), 0.5)
+
+
+def test_integer_shift_is_exact_copy_and_fill_rules():
+    rng = np.random.default_rng(1)
+    p = GmmParams()
+    w = rng.random((H, W, 3)).astype(np.float32)
+    m = rng.random((H, W, 3)).astype(np.float32) * 255
+    v = rng.random((H, W, 3)).astype(np.float32) * 100 + 16
+    frame = rng.integers(0, 256, (H, W)).astype(np.uint8)
+    for dx, dy in [(3, -2), (-4, 5), (0, 0)]:
+        for mode in (CompensationMode.INTERPOLATE, CompensationMode.CARRY):
+            w2, m2, v2 = compensate_reference(w, m, v, frame, FrameMotion(dx, dy), p, mode)
+            # interior: an exact copy M'(u, v) = M(u - dx, v - dy)
+            r0, r1 = max(0, dy), H + min(0, dy)
+            c0, c1 = max(0, dx), W + min(0, dx)
+            np.testing.assert_array_equal(m2[r0:r1, c0:c1], m[r0 - dy:r1 - dy, c0 - dx:c1 - dx])
+            np.testing.assert_array_equal(w2[r0:r1, c0:c1], w[r0 - dy:r1 - dy, c0 - dx:c1 - dx])
+            # uncovered band: w0, s0², and the current frame's pixel (neighbour at +1, +1 per docs/algorithm.md)
+            band = np.ones((H, W), bool)
+            band[r0:r1, c0:c1] = False
+            assert np.all(w2[band] == p.w0) and np.all(v2[band] == p.s0_sq)
+            rr, cc = np.nonzero(band)
+            np.testing.assert_array_equal(m2[band][:, 0], frame[np.minimum(rr + 1, H - 1), np.minimum(cc + 1, W - 1)])
+
+
+@pytest.mark.parametrize("factory", [make_sw, make_sw_carry])
+def test_detector_model_follows_translated_texture_without_foreground(factory):
+    """Frames of a texture translated by known sub-pixel motions (negative, fractional, > 1 px): the compensated
+    model's background B equals the truly shifted background within interpolation error, and the background alone
+    gives no foreground. sw-carry's model is on the true grid up to its carried remainder, so it is compared with
+    the truth directly; sw's model is low-passed by every interpolation (the reason sw-carry exists), so it is
+    compared with the same recursion done by OpenCV's bilinear warp, B_t = (1 - α) warp(B_t-1, d_t) + α X_t."""
+    tex = _texture(2)
+    det = factory()
+    alpha = det.params.alpha_w
+    cx = cy = 0.0
+    errs, errs_rec = [], []
+    seq = [(0.0, 0.0)] + MOTIONS * 3
+    inner = (slice(8, H - 8), slice(8, W - 8))
+    rec = None
+    for i, (dx, dy) in enumerate(seq):
+        cx, cy = cx + dx, cy + dy
+        img = np.clip(np.rint(_view(tex, cx, cy)), 0, 255).astype(np.uint8)
+        out = det.process(img, FrameMotion(dx, dy))
+        assert not out.mask.any() and out.boxes == (), (i, int(out.mask.sum()))
+        rec = img.astype(np.float32) if rec is None else (
+            (1 - alpha) * cv2.warpAffine(rec, np.float32([[1, 0, dx], [0, 1, dy]]), (W, H), flags=cv2.INTER_LINEAR,
+                                         borderMode=cv2.BORDER_REPLICATE) + alpha * img)
+        if i == 0:
+            continue
+        b = det.background()
+        rx, ry = det.carry_px  # sw-carry's model lags by the carried remainder: it shows image(u - carry)
+        errs.append(float(np.abs(b - _view(tex, cx + rx, cy + ry))[inner].mean()))
+        errs_rec.append(float(np.abs(b - rec)[inner].mean()))
+    if factory is make_sw_carry:
+        assert max(errs) < 0.6, errs
+    else:
+        assert max(errs_rec) < 0.4, errs_rec
+        assert max(errs) < 4.0, errs  # the accumulated blur, documented (docs/detector.md)
+    # and the comparison can fail: the same sequence with the sign of the motion flipped gives foreground
+    det.reset()
+    cx = cy = 0.0
+    fg = 0
+    for dx, dy in seq:
+        cx, cy = cx + dx, cy + dy
+        fg += int(det.process(np.clip(_view(tex, cx, cy), 0, 255).astype(np.uint8), FrameMotion(-dx, -dy)).mask.sum())
+    assert fg > 100
+
+
+def test_sw_carry_keeps_remainder_in_half_pixel():
+    det = make_sw_carry()
+    frame = np.full((H, W), 100, np.uint8)
+    det.process(frame, None)
+    total = 0.0
+    for dx, _dy in MOTIONS * 2:
+        det.process(frame, FrameMotion(dx, 0.0))
+        total += -dx
+        rx, _ = det.carry_px
+        assert -0.5 <= rx < 0.5
+    # the integer shifts applied plus the carried remainder add up to the total offset exactly
+    assert abs((total - det.carry_px[0]) - round(total - det.carry_px[0])) < 1e-9
+
+
+def _ref_update(w, m, v, frame, p: GmmParams):
+    """Independent numpy re-implementation of docs/algorithm.md steps 1–7 (float64)."""
+    x = frame.astype(np.float64)[..., None]
+    w, m, v = w.astype(np.float64).copy(), m.astype(np.float64).copy(), v.astype(np.float64).copy()
+    k = w.shape[2]
+    match = (x - m) ** 2 <= p.d**2 * v
+    anym = match.any(axis=2)
+    best = np.argmax(np.where(match, w, -1.0), axis=2)
+    onehot = np.arange(k)[None, None, :] == best[..., None]
+    sel = onehot & anym[..., None]
+    a = np.minimum(p.alpha_w / np.maximum(w, 1e-12), 1.0)
+    diff = x - m
+    w_new = np.where(sel, (1 - p.alpha_w) * w + p.alpha_w, (1 - p.alpha_w) * w)
+    m_new = np.where(sel, (1 - a) * m + a * x, m)
+    v_new = np.where(sel, np.maximum((1 - a) * v + a * diff**2, p.min_var), v)
+    low = k - 1 - np.argmin(w[..., ::-1], axis=2)  # smallest weight, ties → highest k
+    rep = (np.arange(k)[None, None, :] == low[..., None]) & ~anym[..., None]
+    w_new = np.where(rep, p.w0, np.where(anym[..., None], w_new, w))
+    m_new = np.where(rep, x, m_new)
+    v_new = np.where(rep, p.s0_sq, v_new)
+    w_new = w_new / w_new.sum(axis=2, keepdims=True)
+    b = (w_new * m_new).sum(axis=2)
+    return w_new, m_new, v_new, np.abs(x[..., 0] - b) > p.t
+
+
+@pytest.mark.parametrize("k", [3, 2])
+@pytest.mark.parametrize("dxdy", [(0.37, -1.62), (-2.5, 0.25), (3.0, -2.0), (0.0, 0.0)])
+def test_fused_kernels_equal_reference_compensation_plus_update(k, dxdy):
+    rng = np.random.default_rng(7)
+    p = GmmParams(k=k)
+    w = rng.random((H, W, k)).astype(np.float32)
+    w /= w.sum(axis=2, keepdims=True)
+    base = rng.integers(0, 256, (H, W)).astype(np.float32)
+    m = (base[..., None] + rng.normal(0, 20, (H, W, k))).astype(np.float32)
+    v = (rng.random((H, W, k)) * 200 + 16).astype(np.float32)
+    frame = np.clip(base + rng.normal(0, 15, (H, W)), 0, 255).astype(np.uint8)
+    motion = FrameMotion(*dxdy)
+    rw, rm, rv = compensate_reference(w, m, v, frame, motion, p)
+    ew, em, ev, ebw = _ref_update(rw, rm, rv, frame, p)
+    ix, fx = split_offset(-motion.dx_px)
+    iy, fy = split_offset(-motion.dy_px)
+    args = (p.alpha_w, p.d**2, p.t, p.w0, p.s0_sq, p.min_var)
+    kernels = [_kernels.step_interp, _kernels.step_interp_rows] + ([_kernels.step_interp3] if k == 3 else [])
+    for kern in kernels:
+        out = [np.empty_like(w) for _ in range(3)]
+        bw = np.empty((H, W), np.uint8)
+        kern(w, m, v, *out, frame, bw, ix, iy, fx, fy, *args)
+        np.testing.assert_allclose(out[0], ew, atol=2e-5, err_msg=kern.__name__)
+        np.testing.assert_allclose(out[1], em, atol=2e-3, err_msg=kern.__name__)
+        np.testing.assert_allclose(out[2], ev, atol=2e-2, rtol=1e-4, err_msg=kern.__name__)
+        # BW may differ only where |X - B| is within float rounding of T
+        assert np.count_nonzero((bw > 0) != ebw) <= 2, kern.__name__
+    if float(motion.dx_px).is_integer() and float(motion.dy_px).is_integer():
+        rw, rm, rv = compensate_reference(w, m, v, frame, motion, p, CompensationMode.CARRY)
+        ew, em, ev, ebw = _ref_update(rw, rm, rv, frame, p)
+        for kern in [_kernels.step_integer] + ([_kernels.step_integer3] if k == 3 else []):
+            out = [np.empty_like(w) for _ in range(3)]
+            bw = np.empty((H, W), np.uint8)
+            kern(w, m, v, *out, frame, bw, int(-motion.dx_px), int(-motion.dy_px), *args)
+            np.testing.assert_allclose(out[0], ew, atol=2e-5, err_msg=kern.__name__)
+            np.testing.assert_allclose(out[1], em, atol=2e-3, err_msg=kern.__name__)
+            assert np.count_nonzero((bw > 0) != ebw) <= 2, kern.__name__
