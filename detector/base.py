@@ -86,6 +86,8 @@ for _name, _target in {
     "homo": "detector.baselines:HomographyGmmDetector",
     "oracle": "detector.baselines:OracleDetector",
     "fixed": "detector.fixed_point:FixedPointGmmDetector",
+    "fixed-carry": "detector.fixed_point:make_fixed_carry",
     "rtl": "rtl_bridge.detector:RtlDetector",
+    "rtl-carry": "rtl_bridge.detector:make_rtl_carry",
 }.items():
     register_detector(_name, _target)

@@ -1,0 +1,97 @@
+"""RTL benchmark for ``uavtb bench``: frames/s of the verilated core through the bridge at 640x480, simulated
+cycles/s, cycles per frame and per pixel at 640x480 and 1280x720, and the equivalent frame rate at 170 MHz (the
+paper's clock). ``run_benchmarks(quick)`` → {"json": {"rtl": {...}}, "table": markdown}."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from detector.types import FrameMotion
+
+PAPER_CLOCK_HZ = 170e6
+PAPER_CYCLES_PER_PIXEL = 6.0
+
+
+MOTION = FrameMotion(1.0, -0.5)  # background shift per frame, pixels (sub-pixel in y)
+
+
+def _frames(h: int, w: int, n: int, seed: int = 0) -> list[np.ndarray]:
+    """A textured background moving by MOTION per frame (bilinear re-sampling) with one bright moving square."""
+    import cv2
+
+    rng = np.random.default_rng(seed)
+    tex = cv2.GaussianBlur(rng.random((h + 96, w + 96)).astype(np.float32), (0, 0), 2.0)
+    tex = cv2.normalize(tex, None, 20, 235, cv2.NORM_MINMAX)
+    out = []
+    ox, oy = 48.0, 48.0
+    for i in range(n):
+        m = np.float32([[1, 0, ox], [0, 1, oy]])
+        g = cv2.warpAffine(tex, m, (w, h), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP).astype(np.uint8)
+        x0 = (w // 4 + 5 * i) % (w - 16)
+        g[h // 3:h // 3 + 16, x0:x0 + 16] = 250
+        out.append(g)
+        ox -= MOTION.dx_px
+        oy -= MOTION.dy_px
+    return out
+
+
+def _measure(h: int, w: int, n: int) -> dict:
+    from rtl_bridge.detector import RtlDetector
+
+    det = RtlDetector()
+    frames = _frames(h, w, n + 1)
+    t_build = time.perf_counter()
+    det.process(frames[0], None)  # builds (or loads) the core; init frame
+    t_build = time.perf_counter() - t_build
+    cycles, wall = [], []
+    for g in frames[1:]:
+        t0 = time.perf_counter()
+        d = det.process(g, MOTION)
+        wall.append(time.perf_counter() - t0)
+        cycles.append(d.stats.cycles)
+    det.close()
+    cyc = float(np.mean(cycles))
+    return {"cycles_per_frame": cyc, "cycles_per_pixel": cyc / (w * h), "fps": 1.0 / float(np.median(wall)),
+            "sim_cycles_per_s": float(np.sum(cycles) / np.sum(wall)), "first_frame_s": t_build, "frames": n,
+            "fps_at_170mhz": PAPER_CLOCK_HZ / cyc}
+
+
+def run_benchmarks(quick: bool) -> dict:
+    vga = _measure(480, 640, 5 if quick else 20)
+    hd = _measure(720, 1280, 2 if quick else 5)
+    j = {"rtl": {
+        "cycles_per_pixel": vga["cycles_per_pixel"],
+        "fps_640x480": vga["fps"],
+        "sim_cycles_per_s": vga["sim_cycles_per_s"],
+        "cycles_per_frame_640x480": vga["cycles_per_frame"],
+        "cycles_per_frame_1280x720": hd["cycles_per_frame"],
+        "cycles_per_pixel_1280x720": hd["cycles_per_pixel"],
+        "fps_at_170mhz_640x480": vga["fps_at_170mhz"],
+        "fps_at_170mhz_1280x720": hd["fps_at_170mhz"],
+        "paper_cycles_per_pixel": PAPER_CYCLES_PER_PIXEL,
+        "paper_fps_at_170mhz_1280x720": PAPER_CLOCK_HZ / (PAPER_CYCLES_PER_PIXEL * 1280 * 720),
+        "fps_1280x720": hd["fps"],
+    }}
+    r = j["rtl"]
+    table = "\n".join([
+        "| RTL core (verilated) | 640x480 | 1280x720 |",
+        "|---|---:|---:|",
+        f"| cycles per frame | {r['cycles_per_frame_640x480']:.0f} | {r['cycles_per_frame_1280x720']:.0f} |",
+        f"| cycles per pixel (paper: 6) | {r['cycles_per_pixel']:.4f} | {r['cycles_per_pixel_1280x720']:.4f} |",
+        f"| equivalent fps at 170 MHz (paper: 30 at 720p) | {r['fps_at_170mhz_640x480']:.0f} | "
+        f"{r['fps_at_170mhz_1280x720']:.0f} |",
+        f"| bridge frames/s (simulation) | {r['fps_640x480']:.1f} | {r['fps_1280x720']:.1f} |",
+        f"| simulated cycles/s | {r['sim_cycles_per_s'] / 1e6:.2f} M | {hd['sim_cycles_per_s'] / 1e6:.2f} M |",
+    ])
+    return {"json": j, "table": table}
+
+
+if __name__ == "__main__":
+    import json
+    import sys
+
+    res = run_benchmarks("--quick" in sys.argv)
+    print(res["table"])
+    print(json.dumps(res["json"], indent=2))

@@ -1,0 +1,298 @@
+// C++ harness of the verilated detector core (rtl_bridge/rtl/uavmod_core.v) with a pybind11 binding.
+//
+// One VerilatedContext and one model per Harness object (no globals). Inputs are changed while the clock is low,
+// half a period away from the rising edge. The whole frame loop (pixel stream, external GMM memory, mask and box
+// collection) runs here, in C++. The external memory is modelled as a synchronous SRAM with one read and one write
+// port and a read latency of one cycle (mem_rd_data is driven in the cycle after mem_rd_en), two banks of W*H words
+// of 48*K bits. Tracing (VCD) is compiled in only when UAVTB_TRACE is defined (a separate cached build).
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+
+#include <cstdint>
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <type_traits>
+#include <vector>
+
+#include "Vuavmod_core.h"
+#include "verilated.h"
+#ifdef UAVTB_TRACE
+#include "verilated_vcd_c.h"
+#endif
+
+#ifndef UAVTB_MODNAME
+#error "UAVTB_MODNAME must name the Python module"
+#endif
+
+namespace py = pybind11;
+
+namespace {
+
+constexpr int kW = UAVTB_W;
+constexpr int kH = UAVTB_H;
+constexpr int kK = UAVTB_K;
+constexpr int kPixW = UAVTB_PIXW;
+constexpr int kWordBits = 48 * kK;
+constexpr int kWords = (kWordBits + 31) / 32;
+
+// ---- port access for any Verilator port type (CData/SData/IData/QData/VlWide) ----
+template <typename T>
+void set_port(T& port, const uint32_t* w) {
+    if constexpr (std::is_integral_v<T>) {
+        uint64_t v = w[0];
+        if constexpr (sizeof(T) > 4) v |= static_cast<uint64_t>(w[1]) << 32;
+        port = static_cast<T>(v);
+    } else {
+        for (int i = 0; i < kWords; ++i) port[i] = w[i];
+    }
+}
+template <typename T>
+void get_port(const T& port, uint32_t* w) {
+    if constexpr (std::is_integral_v<T>) {
+        uint64_t v = static_cast<uint64_t>(port);
+        w[0] = static_cast<uint32_t>(v);
+        if constexpr (kWords > 1) w[1] = static_cast<uint32_t>(v >> 32);
+    } else {
+        for (int i = 0; i < kWords; ++i) w[i] = port[i];
+    }
+}
+
+class Harness {
+public:
+    Harness() : ctx_(std::make_unique<VerilatedContext>()) {
+        ctx_->debug(0);
+        ctx_->randReset(0);
+#ifdef UAVTB_TRACE
+        ctx_->traceEverOn(true);
+#endif
+        top_ = std::make_unique<Vuavmod_core>(ctx_.get(), "core");
+        mem_.assign(static_cast<size_t>(2) * kW * kH * kWords, 0u);
+        pending_.assign(kWords, 0u);
+        top_->clk = 0;
+        top_->rst = 1;
+        top_->pix_valid = 0;
+        top_->eval();
+        for (int i = 0; i < 4; ++i) tick();
+        top_->rst = 0;
+        top_->eval();
+        tick();
+    }
+    ~Harness() { close(); }
+
+    void configure(int alpha_w, int w0, int s0, int min_var, int d2, int t, int min_area) {
+        check_open();
+        top_->cfg_alpha_w = alpha_w;
+        top_->cfg_w0 = w0;
+        top_->cfg_s0 = s0;
+        top_->cfg_min_var = min_var;
+        top_->cfg_d2 = d2;
+        top_->cfg_t = t;
+        top_->cfg_min_area = min_area;
+        top_->eval();
+    }
+
+    // One frame. gray: (H, W) uint8, C-contiguous. dx, dy: Q15.8 register values. Returns
+    // (mask (H, W) uint8, boxes (n, 5) int32 [x0, y0, x1, y1, area], cycles, proto_err, overflow, n_labels).
+    // gap_permille: the share (per mille) of cycles on which the source holds pix_valid low (a pseudo-random
+    // xorshift sequence seeded by gap_seed), to exercise the valid/ready handshake; 0 = a pixel every cycle.
+    py::tuple run_frame(py::array_t<uint8_t, py::array::c_style | py::array::forcecast> gray, int dx, int dy,
+                        bool bypass, bool init, int64_t max_cycles, int gap_permille, uint32_t gap_seed) {
+        check_open();
+        if (gray.ndim() != 2 || gray.shape(0) != kH || gray.shape(1) != kW)
+            throw std::invalid_argument("run_frame: expected a (" + std::to_string(kH) + ", " + std::to_string(kW) +
+                                        ") uint8 frame");
+        if (top_->busy) throw std::runtime_error("run_frame: core still busy from the previous frame");
+        const uint8_t* px = gray.data();
+        py::array_t<uint8_t> mask({kH, kW});
+        uint8_t* mk = mask.mutable_data();
+        std::vector<int32_t> boxes;
+        int64_t cycles = 0;
+        int64_t mask_n = 0;
+        bool done = false;
+        {
+            py::gil_scoped_release release;
+            const int64_t n_px = static_cast<int64_t>(kW) * kH;
+            int64_t idx = 0;
+            top_->frm_dx = static_cast<uint32_t>(dx) & 0xFFFFFFu;
+            top_->frm_dy = static_cast<uint32_t>(dy) & 0xFFFFFFu;
+            top_->frm_bypass = bypass;
+            top_->frm_init = init;
+            uint32_t wr[kWords];
+            uint32_t rng = gap_seed | 1u;
+            const uint32_t bank_mask = (1u << kPixW) - 1u;
+            while (!done && cycles < max_cycles) {
+                // clock low: drive the inputs for the next rising edge
+                bool gap = false;
+                if (gap_permille > 0) {
+                    rng ^= rng << 13;
+                    rng ^= rng >> 17;
+                    rng ^= rng << 5;
+                    gap = static_cast<int>(rng % 1000u) < gap_permille;
+                }
+                const bool valid = idx < n_px && !gap;
+                top_->pix_valid = valid;
+                if (valid) {
+                    top_->pix_data = px[idx];
+                    top_->pix_sof = idx == 0;
+                    top_->pix_eol = (idx % kW) == kW - 1;
+                } else {
+                    top_->pix_sof = 0;
+                    top_->pix_eol = 0;
+                }
+                set_port(top_->mem_rd_data, pending_.data());
+                top_->eval();
+                if (cycles > 0) dump();
+                const bool accept = valid && top_->pix_ready;
+                // rising edge
+                top_->clk = 1;
+                top_->eval();
+                ctx_->timeInc(1);
+                dump();
+                ++cycles;
+                if (accept) ++idx;
+                if (top_->mem_wr_en) {
+                    const uint32_t a = top_->mem_wr_addr;
+                    get_port(top_->mem_wr_data, wr);
+                    uint32_t* dst = word_ptr(a, bank_mask);
+                    for (int i = 0; i < kWords; ++i) dst[i] = wr[i];
+                }
+                if (top_->mem_rd_en) {
+                    const uint32_t* src = word_ptr(top_->mem_rd_addr, bank_mask);
+                    for (int i = 0; i < kWords; ++i) pending_[i] = src[i];
+                }
+                if (top_->mask_valid) {
+                    if (mask_n < n_px) mk[mask_n] = top_->mask_bit;
+                    ++mask_n;
+                }
+                if (top_->box_valid) {
+                    boxes.push_back(top_->box_x0);
+                    boxes.push_back(top_->box_y0);
+                    boxes.push_back(top_->box_x1);
+                    boxes.push_back(top_->box_y1);
+                    boxes.push_back(static_cast<int32_t>(top_->box_area));
+                }
+                if (top_->frame_done) done = true;
+                // falling edge: evaluated together with the next cycle's inputs (one eval per half period)
+                top_->clk = 0;
+                ctx_->timeInc(1);
+            }
+            top_->eval();
+            dump();
+            // one more clock: the core leaves its running state on the cycle after frame_done
+            top_->pix_valid = 0;
+            top_->pix_sof = 0;
+            top_->eval();
+            if (done) {
+                top_->clk = 1;
+                top_->eval();
+                ctx_->timeInc(1);
+                dump();
+                ++cycles;
+                top_->clk = 0;
+                top_->eval();
+                ctx_->timeInc(1);
+                dump();
+            }
+        }
+        if (!done)
+            throw std::runtime_error("run_frame: the core did not finish the frame within " +
+                                     std::to_string(max_cycles) + " cycles");
+        if (mask_n != static_cast<int64_t>(kW) * kH)
+            throw std::runtime_error("run_frame: expected " + std::to_string(kW * kH) + " mask pixels, found " +
+                                     std::to_string(mask_n));
+        total_cycles_ += cycles;
+        const py::ssize_t nb = static_cast<py::ssize_t>(boxes.size() / 5);
+        py::array_t<int32_t> out({nb, static_cast<py::ssize_t>(5)});
+        for (size_t i = 0; i < boxes.size(); ++i) out.mutable_data()[i] = boxes[i];
+        return py::make_tuple(mask, out, cycles, static_cast<bool>(top_->proto_err),
+                              static_cast<bool>(top_->overflow), static_cast<int>(top_->n_labels));
+    }
+
+    void trace_open(const std::string& path) {
+        check_open();
+#ifdef UAVTB_TRACE
+        trace_close();
+        tfp_ = std::make_unique<VerilatedVcdC>();
+        top_->trace(tfp_.get(), 99);
+        tfp_->open(path.c_str());
+#else
+        (void)path;
+        throw std::runtime_error("trace_open: this build has no tracing compiled in (build with trace=True)");
+#endif
+    }
+    void trace_close() {
+#ifdef UAVTB_TRACE
+        if (tfp_) {
+            tfp_->close();
+            tfp_.reset();
+        }
+#endif
+    }
+    void close() {
+        if (!top_) return;
+        trace_close();
+        top_->final();
+        top_.reset();
+        ctx_.reset();
+    }
+    int64_t total_cycles() const { return total_cycles_; }
+    static bool has_trace() {
+#ifdef UAVTB_TRACE
+        return true;
+#else
+        return false;
+#endif
+    }
+
+private:
+    void check_open() const {
+        if (!top_) throw std::runtime_error("Harness: already closed");
+    }
+    void tick() {
+        top_->clk = 1;
+        top_->eval();
+        ctx_->timeInc(1);
+        top_->clk = 0;
+        top_->eval();
+        ctx_->timeInc(1);
+    }
+    void dump() {
+#ifdef UAVTB_TRACE
+        if (tfp_) tfp_->dump(ctx_->time());
+#endif
+    }
+    uint32_t* word_ptr(uint32_t addr, uint32_t bank_mask) {
+        const uint32_t bank = (addr >> kPixW) & 1u;
+        const uint32_t i = addr & bank_mask;
+        if (i >= static_cast<uint32_t>(kW * kH)) throw std::runtime_error("memory address out of range");
+        return mem_.data() + (static_cast<size_t>(bank) * kW * kH + i) * kWords;
+    }
+
+    std::unique_ptr<VerilatedContext> ctx_;
+    std::unique_ptr<Vuavmod_core> top_;
+#ifdef UAVTB_TRACE
+    std::unique_ptr<VerilatedVcdC> tfp_;
+#endif
+    std::vector<uint32_t> mem_;
+    std::vector<uint32_t> pending_;
+    int64_t total_cycles_ = 0;
+};
+
+}  // namespace
+
+PYBIND11_MODULE(UAVTB_MODNAME, m) {
+    m.doc() = "Verilated uavmod_core with an external GMM memory model";
+    m.attr("W") = kW;
+    m.attr("H") = kH;
+    m.attr("K") = kK;
+    py::class_<Harness>(m, "Harness")
+        .def(py::init<>())
+        .def("configure", &Harness::configure)
+        .def("run_frame", &Harness::run_frame)
+        .def("trace_open", &Harness::trace_open)
+        .def("trace_close", &Harness::trace_close)
+        .def("close", &Harness::close)
+        .def_property_readonly("total_cycles", &Harness::total_cycles)
+        .def_static("has_trace", &Harness::has_trace);
+}

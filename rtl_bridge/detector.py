@@ -1,0 +1,173 @@
+"""``rtl``: the verilated Verilog core in the loop, behind the Detector protocol.
+
+The same MotionDriver and register quantisation as ``fixed`` (detector/fixed_point.py) turn FrameMotion and
+GmmParams into the core's integer registers, so ``rtl`` and ``fixed`` agree bit for bit. The core is built for the
+first frame's (H, W) on first use (rtl_bridge/build.py; cached). Per frame the C++ harness streams the pixels,
+models the external GMM memory and returns the median-filtered mask, the boxes (sorted here by (y0, x0, y1, x1,
+area)) and the simulated cycle count (DetectorStats.cycles).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from detector.base import as_camera_frame, check_motion
+from detector.fixed_point import CoreRegisters, FrameRegisters, MotionDriver
+from detector.params import GmmParams
+from detector.types import Box, CameraFrame, Detections, DetectorStats, FrameMotion
+from rtl_bridge.build import CoreConfig, default_table_bits, load
+
+
+class RtlCore:
+    """One verilated core instance (one VerilatedContext + model + external memory), for frames of (H, W).
+
+    ``run(gray, fr)`` → (mask (H, W) bool, boxes tuple[Box] sorted, cycles int). ``close()`` calls the model's
+    final(); the object is also a context manager.
+    """
+
+    def __init__(self, cfg: CoreConfig, regs: CoreRegisters):
+        self.cfg = cfg
+        self.regs = regs
+        mod = load(cfg)
+        self._h = mod.Harness()
+        self._h.configure(regs.alpha_w_q15, regs.w0_q15, regs.s0_q4, regs.min_var_q4, regs.d2_q4, regs.t_q8,
+                          regs.min_area_px)
+        self.n_labels_last = 0
+
+    def run(self, gray: np.ndarray, fr: FrameRegisters, input_gap_rate: float = 0.0,
+            gap_seed: int = 1) -> tuple[np.ndarray, tuple[Box, ...], int]:
+        """Stream one (H, W) uint8 frame with frame registers ``fr``. ``input_gap_rate`` in [0, 1): the share of
+        cycles on which the pixel source is not valid (pseudo-random, seeded by ``gap_seed``)."""
+        if not 0.0 <= input_gap_rate < 1.0:
+            raise ValueError(f"RtlCore.run: expected input_gap_rate in [0, 1), found {input_gap_rate}")
+        permille = int(round(input_gap_rate * 1000))
+        max_cycles = int((64 * self.cfg.width * self.cfg.height + 10_000_000) / (1.0 - input_gap_rate))
+        mask, boxes, cycles, proto_err, overflow, n_labels = self._h.run_frame(
+            np.ascontiguousarray(gray, dtype=np.uint8), int(fr.dx_q8), int(fr.dy_q8), bool(fr.bypass),
+            bool(fr.init), max_cycles, permille, int(gap_seed) & 0xFFFFFFFF)
+        if proto_err:
+            raise RuntimeError("rtl: the core flagged a pixel-stream protocol error (sof/eol out of place)")
+        if overflow:
+            raise RuntimeError(f"rtl: the boundary finder ran out of labels or edges ({n_labels} labels, "
+                               f"label_bits={self.cfg.label_bits}, edge_bits={self.cfg.edge_bits}); "
+                               "build with larger label_bits/edge_bits")
+        self.n_labels_last = int(n_labels)
+        out = [Box(int(b[0]), int(b[1]), int(b[2]), int(b[3]), int(b[4])) for b in boxes]
+        out.sort(key=lambda b: (b.y0, b.x0, b.y1, b.x1, b.area_px))
+        return mask.astype(bool), tuple(out), int(cycles)
+
+    def trace_open(self, path: str | Path) -> None:
+        self._h.trace_open(str(path))
+
+    def trace_close(self) -> None:
+        self._h.trace_close()
+
+    def close(self) -> None:
+        if self._h is not None:
+            self._h.close()
+            self._h = None
+
+    def __enter__(self) -> RtlCore:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class RtlDetector:
+    """``rtl``: the Verilog core through Verilator. Bit-exact with ``fixed`` (same parameters and mode).
+
+    Parameters: ``params`` (GmmParams) or its fields as keywords; ``mode`` "interpolate" (``sw``, default) or
+    "carry" (``sw-carry``: the interpolator bypass bit set, integer shifts, remainder carried by the driver);
+    ``label_bits``/``edge_bits`` size the boundary finder's tables (2^bits labels/edges per frame; default from
+    the frame size, rtl_bridge.build.default_table_bits);
+    ``trace_frames``: frame numbers (0 = first after reset) to record to ``trace_dir`` as VCD (this selects a
+    separate cached build with tracing compiled in). ``input_gap_rate``: share of cycles on which the harness holds
+    pix_valid low (exercises the handshake; the results do not change, the cycle count does).
+    ``process(frame, motion)`` → Detections (mask (H, W) bool, sorted boxes, stats.cycles = clocks of the frame).
+    """
+
+    def __init__(self, params: GmmParams | None = None, *, mode: str = "interpolate", label_bits: int | None = None,
+                 edge_bits: int | None = None, trace_frames: tuple[int, ...] | list[int] = (),
+                 trace_dir: str | Path | None = None, input_gap_rate: float = 0.0, name: str | None = None,
+                 **param_kwargs):
+        if params is not None and param_kwargs:
+            raise ValueError(f"RtlDetector: expected params or keyword parameters, found both ({sorted(param_kwargs)})")
+        self.params = params if params is not None else GmmParams.from_kwargs(**param_kwargs)
+        if self.params.median_window < 3:
+            raise ValueError(f"RtlDetector: expected median_window >= 3 (the core's filter), found "
+                             f"{self.params.median_window}")
+        self.driver = MotionDriver(mode)
+        self.mode = mode
+        self.name = name or ("rtl" if mode == "interpolate" else "rtl-carry")
+        self.regs = CoreRegisters.from_params(self.params)
+        self.label_bits = label_bits
+        self.edge_bits = edge_bits
+        self.trace_frames = frozenset(int(i) for i in trace_frames)
+        self.trace_dir = Path(trace_dir) if trace_dir is not None else Path("results") / "rtl_traces"
+        self._core: RtlCore | None = None
+        self._shape: tuple[int, int] | None = None
+        self._frame_no = 0
+        self.input_gap_rate = float(input_gap_rate)
+        self.trace_files: list[Path] = []
+
+    def reset(self) -> None:
+        """Forget the model: the next frame is the core's init frame (the core instance is kept)."""
+        self.driver.reset()
+        self._frame_no = 0
+
+    def _ensure_core(self, shape: tuple[int, int]) -> RtlCore:
+        if self._core is None or self._shape != shape:
+            if self._core is not None:
+                self._core.close()
+            h, w = shape
+            tb = default_table_bits(w, h)
+            cfg = CoreConfig(width=w, height=h, k=self.params.k, median_window=self.params.median_window,
+                             label_bits=self.label_bits or tb, edge_bits=self.edge_bits or tb,
+                             trace=bool(self.trace_frames))
+            self._core = RtlCore(cfg, self.regs)
+            self._shape = shape
+        return self._core
+
+    def process(self, frame: CameraFrame | np.ndarray, motion: FrameMotion | None) -> Detections:
+        """Stream one frame through the core (see the class docstring)."""
+        t0 = time.perf_counter()
+        frame = as_camera_frame(frame, self._shape if self._frame_no > 0 else None)
+        motion = check_motion(motion)
+        core = self._ensure_core(frame.gray.shape)
+        fr = self.driver.next(motion)
+        tracing = self._frame_no in self.trace_frames
+        if tracing:
+            self.trace_dir.mkdir(parents=True, exist_ok=True)
+            path = self.trace_dir / f"{self.name}_frame{self._frame_no:05d}.vcd"
+            core.trace_open(path)
+            self.trace_files.append(path)
+        try:
+            mask, boxes, cycles = core.run(frame.gray, fr, self.input_gap_rate, self._frame_no + 1)
+        finally:
+            if tracing:
+                core.trace_close()
+        self._frame_no += 1
+        fg = int(np.count_nonzero(mask))
+        return Detections(mask, boxes, DetectorStats(fg, len(boxes), time.perf_counter() - t0, cycles))
+
+    def close(self) -> None:
+        """Close the core (calls the model's final()); idempotent."""
+        if self._core is not None:
+            self._core.close()
+            self._core = None
+            self._shape = None
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:
+            pass
+
+
+def make_rtl_carry(**params) -> RtlDetector:
+    """``rtl`` in the sw-carry scheme (interpolator bypassed)."""
+    return RtlDetector(mode="carry", **params)

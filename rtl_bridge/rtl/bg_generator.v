@@ -1,0 +1,206 @@
+// GMM based background generator (paper Fig. 8): weight calculator and match check in parallel (G1); then the two
+// pipelined dividers (alpha_k = alpha_w / w_best, eq. 5, and the normaliser's reciprocal 2^30 / sum w); then the
+// mean calculator, variance calculator and weight normaliser (G2); then the background calculator (G3). The shift
+// registers (delay_line) carry the pixel's parameters past the dividers. One pixel per clock, fixed latency.
+// init: the first frame after reset writes the initial model (w = (1, 0, ..), m = X, s^2 = s0^2) and no foreground.
+module bg_generator #(
+    parameter K = 3
+) (
+    input  wire            clk,
+    input  wire            rst,
+    input  wire            init,
+    input  wire [15:0]     aw,
+    input  wire [15:0]     w0,
+    input  wire [15:0]     s0,
+    input  wire [15:0]     min_var,
+    input  wire [7:0]      d2,
+    input  wire            in_valid,
+    input  wire [15:0]     in_c,
+    input  wire [15:0]     in_r,
+    input  wire            in_real,
+    input  wire [7:0]      in_x,
+    input  wire [48*K-1:0] in_model,
+    output reg             out_valid,
+    output reg  [15:0]     out_c,
+    output reg  [15:0]     out_r,
+    output reg             out_real,
+    output reg  [7:0]      out_x,
+    output reg  [15:0]     out_bg,
+    output reg             wr_en,
+    output reg  [48*K-1:0] wr_data
+);
+    localparam AQ = 15;        // alpha divider quotient bits
+    localparam NQ = 20;        // normaliser reciprocal quotient bits
+    localparam MW = 48 * K;
+
+    // ---- G0: input registers ----
+    reg            g0_valid;
+    reg  [15:0]    g0_c;
+    reg  [15:0]    g0_r;
+    reg            g0_real;
+    reg  [7:0]     g0_x;
+    reg  [MW-1:0]  g0_model;
+    always @(posedge clk) begin
+        if (rst) g0_valid <= 1'b0;
+        else g0_valid <= in_valid;
+        g0_c     <= in_c;
+        g0_r     <= in_r;
+        g0_real  <= in_real;
+        g0_x     <= in_x;
+        g0_model <= in_model;
+    end
+
+    // ---- G1: weight calculator + match ----
+    wire [16*K-1:0] wu;
+    wire [16*K-1:0] mo;
+    wire [16*K-1:0] vo;
+    wire            matched;
+    wire [2:0]      best;
+    wire [15:0]     w_best;
+    wire [16:0]     dbest;
+    wire [31:0]     sq_best;
+    wire [19:0]     wsum;
+    bg_weight_calculator #(.K(K)) u_weight_calculator (
+        .model(g0_model), .xs({g0_x, 8'd0}), .aw(aw), .w0(w0), .s0(s0), .d2(d2),
+        .wu(wu), .mo(mo), .vo(vo), .matched(matched), .best(best), .w_best(w_best), .d_best(dbest),
+        .sq_best(sq_best), .wsum(wsum));
+    reg            g1_valid;
+    reg  [15:0]    g1_c;
+    reg  [15:0]    g1_r;
+    reg            g1_real;
+    reg  [7:0]     g1_x;
+    reg  [16*K-1:0] g1_wu;
+    reg  [16*K-1:0] g1_m;
+    reg  [16*K-1:0] g1_v;
+    reg            g1_matched;
+    reg  [2:0]     g1_best;
+    reg  [15:0]    g1_wbest;
+    reg  [16:0]    g1_d;
+    reg  [31:0]    g1_sq;
+    reg  [19:0]    g1_sum;
+    always @(posedge clk) begin
+        if (rst) g1_valid <= 1'b0;
+        else g1_valid <= g0_valid;
+        g1_c       <= g0_c;
+        g1_r       <= g0_r;
+        g1_real    <= g0_real;
+        g1_x       <= g0_x;
+        g1_wu      <= wu;
+        g1_m       <= mo;
+        g1_v       <= vo;
+        g1_matched <= matched;
+        g1_best    <= best;
+        g1_wbest   <= w_best;
+        g1_d       <= dbest;
+        g1_sq      <= sq_best;
+        g1_sum     <= wsum;
+    end
+
+    // ---- dividers (launched from G1) ----
+    wire [AQ-1:0] alpha_q;
+    pipe_divider #(.NUM_W(31), .DEN_W(16), .Q(AQ)) u_alpha_divider (
+        .clk(clk), .num({aw[15:0], 15'd0}), .den(g1_wbest), .quo(alpha_q));
+    wire [NQ-1:0] rcp_q;
+    pipe_divider #(.NUM_W(31), .DEN_W(20), .Q(NQ)) u_norm_divider (
+        .clk(clk), .num(31'h40000000), .den(g1_sum), .quo(rcp_q));
+    wire alpha_one = (g1_wbest <= aw);          // alpha_k = 1 (eq. 5 clamp), also for w = 0
+    wire rcp_sat   = (g1_sum <= 20'd1024);       // 2^30 / sum would not fit 20 bits
+    wire [AQ-1:0] alpha_qd;
+    delay_line #(.WIDTH(AQ), .DEPTH(NQ - AQ)) u_alpha_align (.clk(clk), .rst(rst), .d(alpha_q), .q(alpha_qd));
+    localparam PW = 16 + 16 + 1 + 8 + 3 * 16 * K + 1 + 3 + 17 + 32 + 1 + 1;
+    wire [PW-1:0] pay_in = {g1_c, g1_r, g1_real, g1_x, g1_wu, g1_m, g1_v, g1_matched, g1_best, g1_d, g1_sq,
+                            alpha_one, rcp_sat};
+    wire [PW-1:0] pay;
+    delay_line #(.WIDTH(PW), .DEPTH(NQ)) u_payload (.clk(clk), .rst(rst), .d(pay_in), .q(pay));
+    wire dv_valid;
+    delay_line #(.WIDTH(1), .DEPTH(NQ), .RESET(1)) u_valid (.clk(clk), .rst(rst), .d(g1_valid), .q(dv_valid));
+    wire [15:0]     d_c, d_r;
+    wire            d_real;
+    wire [7:0]      d_x;
+    wire [16*K-1:0] d_wu, d_m, d_v;
+    wire            d_matched;
+    wire [2:0]      d_bidx;
+    wire [16:0]     d_d;
+    wire [31:0]     d_sq;
+    wire            d_one, d_sat;
+    assign {d_c, d_r, d_real, d_x, d_wu, d_m, d_v, d_matched, d_bidx, d_d, d_sq, d_one, d_sat} = pay;
+
+    // ---- G2: mean, variance, weight normaliser ----
+    wire [15:0] alpha = d_one ? 16'd32768 : {1'b0, alpha_qd};
+    wire [19:0] rcp = d_sat ? 20'hFFFFF : rcp_q;
+    reg  [15:0] m_sel;
+    reg  [15:0] v_sel;
+    integer k;
+    always @* begin
+        m_sel = 16'd0;
+        v_sel = 16'd0;
+        for (k = 0; k < K; k = k + 1) begin
+            if (k[2:0] == d_bidx) begin
+                m_sel = d_m[16*k +: 16];
+                v_sel = d_v[16*k +: 16];
+            end
+        end
+    end
+    wire [15:0] m_new;
+    wire [15:0] v_new;
+    bg_mean_calculator u_mean_calculator (.m(m_sel), .d(d_d), .alpha(alpha), .m_new(m_new));
+    bg_variance_calculator u_variance_calculator (.v(v_sel), .sq(d_sq), .alpha(alpha), .min_var(min_var),
+                                                  .v_new(v_new));
+    wire [16*K-1:0] wn;
+    bg_weight_normaliser #(.K(K)) u_weight_normaliser (.wu(d_wu), .rcp(rcp), .wn(wn));
+    reg  [16*K-1:0] m2;
+    reg  [16*K-1:0] v2;
+    always @* begin
+        m2 = d_m;
+        v2 = d_v;
+        if (d_matched) begin
+            for (k = 0; k < K; k = k + 1) begin
+                if (k[2:0] == d_bidx) begin
+                    m2[16*k +: 16] = m_new;
+                    v2[16*k +: 16] = v_new;
+                end
+            end
+        end
+    end
+    reg             g2_valid;
+    reg  [15:0]     g2_c;
+    reg  [15:0]     g2_r;
+    reg             g2_real;
+    reg  [7:0]      g2_x;
+    reg  [16*K-1:0] g2_w;
+    reg  [16*K-1:0] g2_m;
+    reg  [16*K-1:0] g2_v;
+    always @(posedge clk) begin
+        if (rst) g2_valid <= 1'b0;
+        else g2_valid <= dv_valid;
+        g2_c    <= d_c;
+        g2_r    <= d_r;
+        g2_real <= d_real;
+        g2_x    <= d_x;
+        for (k = 0; k < K; k = k + 1) begin
+            g2_w[16*k +: 16] <= init ? ((k == 0) ? 16'd32768 : 16'd0) : wn[16*k +: 16];
+            g2_m[16*k +: 16] <= init ? {d_x, 8'd0} : m2[16*k +: 16];
+            g2_v[16*k +: 16] <= init ? s0 : v2[16*k +: 16];
+        end
+    end
+
+    // ---- G3: background calculator; model write-back ----
+    wire [15:0] bg;
+    bg_background_calculator #(.K(K)) u_background_calculator (.wn(g2_w), .m(g2_m), .bg(bg));
+    always @(posedge clk) begin
+        if (rst) out_valid <= 1'b0;
+        else out_valid <= g2_valid;
+        out_c    <= g2_c;
+        out_r    <= g2_r;
+        out_real <= g2_real;
+        out_x    <= g2_x;
+        out_bg   <= bg;
+    end
+    integer q;
+    always @* begin
+        wr_en   = g2_valid && g2_real;
+        wr_data = {MW{1'b0}};
+        for (q = 0; q < K; q = q + 1)
+            wr_data[48*q +: 48] = {g2_v[16*q +: 16], g2_m[16*q +: 16], g2_w[16*q +: 16]};
+    end
+endmodule

@@ -1,0 +1,114 @@
+// Interpolator (paper Fig. 7, eqs. 12-17) with the integer-shift fill (Fig. 2): for every scanned grid point
+// S(c, r) is the model word read from memory or the fill (w0, X(min(c,W-1), min(r,H-1)), s0^2); the x stage
+// forms Sx(c-1, r) = f_x S(c-1, r) + (1 - f_x) S(c, r); the y stage keeps the previous Sx row in a line buffer and
+// forms M'(c, r-1) = f_y Sx(c, r-1) + (1 - f_y) Sx(c, r). With bypass set, Sx = S(c, r) and M' = Sx(c, r), i.e.
+// M'(u, v) = S(u+1, v+1): the exact integer shift of the sw-carry scheme.
+// Model word per Gaussian k: [48k +: 16] weight Q1.15, [48k+16 +: 16] mean Q8.8, [48k+32 +: 16] variance Q12.4.
+module cmc_interpolator #(
+    parameter W = 64,
+    parameter H = 48,
+    parameter K = 3
+) (
+    input  wire            clk,
+    input  wire            rst,
+    input  wire [7:0]      fx,
+    input  wire [7:0]      fy,
+    input  wire            bypass,
+    input  wire [15:0]     w0,
+    input  wire [15:0]     s0,
+    input  wire            t_valid,
+    input  wire [15:0]     t_c,
+    input  wire [15:0]     t_r,
+    input  wire            t_inrange,
+    input  wire [7:0]      t_px,
+    input  wire [7:0]      t_plb,
+    input  wire [48*K-1:0] mem_rd_data,
+    output reg             m_valid,
+    output reg  [15:0]     m_c,
+    output reg  [15:0]     m_r,
+    output reg             m_real,
+    output reg  [7:0]      m_x,
+    output reg  [48*K-1:0] m_model
+);
+    localparam MW = 48 * K;
+    localparam CB = $clog2(W);
+    localparam [15:0] W16 = W[15:0];
+    localparam [15:0] H16 = H[15:0];
+
+    // ---- S stage: model word or fill ----
+    reg  [7:0]    xfill_hold;
+    wire [7:0]    xfill = (t_c < W16) ? ((t_r < H16) ? t_px : t_plb) : xfill_hold;
+    wire [MW-1:0] fill_word = {K{s0, xfill, 8'd0, w0}};
+    wire [MW-1:0] s_cur = t_inrange ? mem_rd_data : fill_word;
+
+    // ---- x stage ----
+    reg  [MW-1:0] s_prev;
+    reg  [7:0]    xu_prev;
+    wire [MW-1:0] sx_lerp;
+    genvar j;
+    generate
+        for (j = 0; j < 3 * K; j = j + 1) begin : g_lx
+            cmc_lerp u_lerp (.f(fx), .a(s_prev[16*j +: 16]), .b(s_cur[16*j +: 16]), .y(sx_lerp[16*j +: 16]));
+        end
+    endgenerate
+    reg           x_valid;
+    reg  [15:0]   x_c;
+    reg  [15:0]   x_r;
+    reg  [7:0]    x_xu;
+    reg  [MW-1:0] x_sx;
+    always @(posedge clk) begin
+        if (rst) x_valid <= 1'b0;
+        else x_valid <= t_valid && (t_c != 16'd0);
+        if (t_valid) begin
+            xfill_hold <= xfill;
+            s_prev     <= s_cur;
+            xu_prev    <= t_plb;
+            x_c        <= t_c - 16'd1;
+            x_r        <= t_r;
+            x_xu       <= xu_prev;
+            x_sx       <= bypass ? s_cur : sx_lerp;
+        end
+    end
+
+    // ---- y stage: Sx line buffer (read-first) ----
+    reg  [MW-1:0] slb [0:W-1];
+    reg  [MW-1:0] slb_q;
+    reg           y_valid;
+    reg  [15:0]   y_c;
+    reg  [15:0]   y_r;
+    reg  [7:0]    y_xu;
+    reg  [MW-1:0] y_sx;
+    always @(posedge clk) begin
+        if (x_valid && x_c < W16 && x_r <= H16) begin
+            slb_q <= slb[x_c[CB-1:0]];
+            slb[x_c[CB-1:0]] <= x_sx;
+        end
+    end
+    always @(posedge clk) begin
+        if (rst) y_valid <= 1'b0;
+        else y_valid <= x_valid && (x_r != 16'd0);
+        if (x_valid) begin
+            y_c  <= x_c;
+            y_r  <= x_r - 16'd1;
+            y_xu <= x_xu;
+            y_sx <= x_sx;
+        end
+    end
+    wire [MW-1:0] my_lerp;
+    generate
+        for (j = 0; j < 3 * K; j = j + 1) begin : g_ly
+            cmc_lerp u_lerp (.f(fy), .a(slb_q[16*j +: 16]), .b(y_sx[16*j +: 16]), .y(my_lerp[16*j +: 16]));
+        end
+    endgenerate
+    always @(posedge clk) begin
+        if (rst) m_valid <= 1'b0;
+        else m_valid <= y_valid;
+        if (y_valid) begin
+            m_c     <= y_c;
+            m_r     <= y_r;
+            m_real  <= (y_c < W16) && (y_r < H16);
+            m_x     <= y_xu;
+            m_model <= bypass ? y_sx : my_lerp;
+        end
+    end
+endmodule

@@ -1,0 +1,67 @@
+"""Pure-Python golden models of single blocks (one value at a time, no numpy), for the cocotb block tests.
+They restate the README's arithmetic table independently of detector/fixed_point.py's vectorised kernel (and a
+unit test checks the two agree)."""
+
+from __future__ import annotations
+
+W_ONE = 1 << 15
+U16 = 0xFFFF
+
+
+def lerp(f: int, a: int, b: int) -> int:
+    """Interpolator arithmetic (eqs. 12-17), f in Q.8."""
+    return (f * a + (256 - f) * b + 128) >> 8
+
+
+def median_row(bits: list[int], n: int) -> list[int]:
+    """Counter-based 1-D binary median (outside counts as 0)."""
+    half = n // 2
+    w = len(bits)
+    return [int(sum(bits[j] for j in range(c - half, c + half + 1) if 0 <= j < w) > half) for c in range(w)]
+
+
+def unpack(word: int, k: int) -> list[tuple[int, int, int]]:
+    """Model word → [(w Q1.15, m Q8.8, v Q12.4)] per Gaussian."""
+    return [((word >> (48 * i)) & U16, (word >> (48 * i + 16)) & U16, (word >> (48 * i + 32)) & U16)
+            for i in range(k)]
+
+
+def pack(gs: list[tuple[int, int, int]]) -> int:
+    word = 0
+    for i, (w, m, v) in enumerate(gs):
+        word |= (w | (m << 16) | (v << 32)) << (48 * i)
+    return word
+
+
+def gmm_update(gs: list[tuple[int, int, int]], x: int, aw: int, w0: int, s0: int, min_var: int, d2: int):
+    """One pixel's GMM update, normaliser and background; returns (new gaussians, B in Q8.8)."""
+    k = len(gs)
+    xs = x << 8
+    w = [g[0] for g in gs]
+    m = [g[1] for g in gs]
+    v = [g[2] for g in gs]
+    best = -1
+    for i in range(k):
+        d = xs - m[i]
+        if d * d <= (d2 * v[i]) << 8 and (best < 0 or w[i] > w[best]):
+            best = i
+    if best >= 0:
+        wo = w[best]
+        wu = [min(((w[i] * (W_ONE - aw) + (1 << 14)) >> 15) + (aw if i == best else 0), U16) for i in range(k)]
+        alpha = W_ONE if wo <= aw else (aw << 15) // wo
+        d = xs - m[best]
+        m[best] = m[best] + ((alpha * d + (1 << 14)) >> 15)
+        dd = min((d * d + (1 << 11)) >> 12, U16)
+        v[best] = max(v[best] + ((alpha * (dd - v[best]) + (1 << 14)) >> 15), min_var)
+    else:
+        low = 0
+        for i in range(1, k):
+            if w[i] <= w[low]:
+                low = i
+        wu = list(w)
+        wu[low], m[low], v[low] = w0, xs, s0
+    tot = sum(wu)
+    rcp = (1 << 20) - 1 if tot <= (1 << 10) else (1 << 30) // tot
+    wn = [min((wi * rcp + (1 << 14)) >> 15, U16) for wi in wu]
+    bg = min((sum(wn[i] * m[i] for i in range(k)) + (1 << 14)) >> 15, U16)
+    return list(zip(wn, m, v, strict=True)), bg
