@@ -6,7 +6,8 @@ Measured here (medians of several timed runs, each after a warm-up):
   reference: the scenario's physics rate (real time).
 * ``render_fps`` at 320×240, 640×480 and 1280×720: one detector-camera frame with the default camera settings
   (shadows and multisampling off, the camera model applied), through ``sim.render_bench.benchmark_render``; reference: the
-  60 frames/s target of the foundation issue.
+  60 frames/s target of the foundation issue. Wall-clock (``render_fps``, llvmpipe on every core) and per
+  CPU-second of the process (``render_fps_one_core``: the rate on one dedicated core).
 * ``world_step_fps`` at 640×480: ``Simulation.step_frame`` on its scripted path, i.e. physics + controller + IMU +
   render + camera model + ground truth per camera frame; reference: the camera rate (real time).
 
@@ -18,7 +19,6 @@ Sections from other packages are merged when their module exists: ``detector.ben
 from __future__ import annotations
 
 import dataclasses
-import inspect
 import json
 import os
 import platform
@@ -109,20 +109,19 @@ def bench_physics(plan: Plan) -> tuple[float, list[float], float]:
     return med, runs, sc.timing.physics_hz
 
 
-def bench_render(plan: Plan, width_px: int, height_px: int) -> tuple[float, list[float]]:
+def bench_render(plan: Plan, width_px: int, height_px: int) -> tuple[float, float]:
     """Frames/s of one detector-camera frame (RGB render + camera model + gray + segmentation + ground truth) at the
-    given size with the default camera settings, through ``sim.render_bench.benchmark_render`` (its stand-alone
-    textured scene); returns (median frames/s, [median]) as that function reports only the median."""
-    mod = optional_import("sim.render_bench")
-    if mod is None or not hasattr(mod, "benchmark_render"):
-        raise RuntimeError("sim.render_bench.benchmark_render is not available")
-    fn = mod.benchmark_render
-    # frames per run is its third positional parameter; the repetition count is a keyword ("repeats")
-    params = inspect.signature(fn).parameters
-    repeats_kw = next((k for k in ("repeats", "runs") if k in params), None)
-    kwargs = {repeats_kw: plan.runs} if repeats_kw else {}
-    fps = float(fn(width_px, height_px, plan.render_frames_per_run, **kwargs))
-    return fps, [fps]
+    given size with the default camera settings, on the stand-alone textured scene of ``sim.render_bench``.
+
+    Returns (wall-clock frames/s, frames per CPU-second). llvmpipe renders on several threads, so the wall-clock
+    figure uses every core; the CPU-second figure (all of this process's threads counted) is the rate one
+    dedicated core would give, and it is the one the 60 frames/s target is about.
+    """
+    from sim.render_bench import benchmark_render
+
+    wall = benchmark_render(width_px, height_px, plan.render_frames_per_run, repeats=plan.runs, clock="wall")
+    cpu = benchmark_render(width_px, height_px, plan.render_frames_per_run, repeats=plan.runs, clock="cpu")
+    return float(wall), float(cpu)
 
 
 def bench_world_step(plan: Plan) -> tuple[float, list[float], float]:
@@ -172,19 +171,17 @@ def run_all(*, json_path: str | Path | None = None, quick: bool = False, progres
     rows.append(Row("sim", "physics (mj_step)", steps, "steps/s", physics_hz, "real time at physics_hz"))
 
     result["render_fps"] = {}
-    result["runs"]["render_fps"] = {}
-    try:
-        for w, h in RENDER_RESOLUTIONS:
-            say(f"render {w}x{h}")
-            fps, runs = bench_render(plan, w, h)
-            key = f"{w}x{h}"
-            result["render_fps"][key] = fps
-            result["runs"]["render_fps"][key] = runs
-            rows.append(Row("sim", f"render + camera model {key}", fps, "frames/s", RENDER_TARGET_FPS,
-                            "target"))
-        result["sections"]["render"] = "measured"
-    except RuntimeError as e:
-        result["sections"]["render"] = f"absent: {e}"
+    result["render_fps_one_core"] = {}
+    for w, h in RENDER_RESOLUTIONS:
+        say(f"render {w}x{h}")
+        wall_fps, cpu_fps = bench_render(plan, w, h)
+        key = f"{w}x{h}"
+        result["render_fps"][key] = wall_fps
+        result["render_fps_one_core"][key] = cpu_fps
+        rows.append(Row("sim", f"render + camera model {key}", wall_fps, "frames/s", RENDER_TARGET_FPS, "target"))
+        rows.append(Row("sim", f"render + camera model {key}, per CPU-second (one core)", cpu_fps, "frames/s",
+                        RENDER_TARGET_FPS, "target"))
+    result["sections"]["render"] = "measured"
 
     say("world step 640x480")
     fps, runs, cam_hz = bench_world_step(plan)

@@ -205,7 +205,7 @@ def test_bench_table_and_json_shape(monkeypatch, tmp_path, capsys):
     from sim import bench
 
     monkeypatch.setattr(bench, "bench_physics", lambda plan: (3000.0, [2900.0, 3000.0, 3100.0], 1500.0))
-    monkeypatch.setattr(bench, "bench_render", lambda plan, w, h: (1e7 / (w * h), [1e7 / (w * h)]))
+    monkeypatch.setattr(bench, "bench_render", lambda plan, w, h: (1e7 / (w * h), 0.5e7 / (w * h)))
     monkeypatch.setattr(bench, "bench_world_step", lambda plan: (45.0, [44.0, 45.0, 46.0], 30.0))
     import types
 
@@ -221,6 +221,7 @@ def test_bench_table_and_json_shape(monkeypatch, tmp_path, capsys):
     assert on_disk == json.loads(json.dumps(res))
     assert on_disk["physics_steps_per_s"] == 3000.0
     assert set(on_disk["render_fps"]) == {"320x240", "640x480", "1280x720"}
+    assert on_disk["render_fps_one_core"]["640x480"] == pytest.approx(0.5e7 / (640 * 480))
     assert on_disk["world_step_fps"] == {"640x480": 45.0}
     assert on_disk["sections"]["detector"].startswith("absent")
     table = out.getvalue()
@@ -243,4 +244,5 @@ def test_bench_quick_measures_for_real(tmp_path, monkeypatch):
     res = json.loads(proc_json.read_text())
     assert res["physics_steps_per_s"] > 0 and res["world_step_fps"]["640x480"] > 0
     assert all(v > 0 for v in res["render_fps"].values())
-    print(json.dumps({k: res[k] for k in ("physics_steps_per_s", "render_fps", "world_step_fps")}), file=sys.stderr)
+    assert all(v > 0 for v in res["render_fps_one_core"].values())
+    print(json.dumps({k: res[k] for k in ("physics_steps_per_s", "render_fps", "render_fps_one_core", "world_step_fps")}), file=sys.stderr)
