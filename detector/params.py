@@ -2,7 +2,7 @@
 
 Values the paper gives: K mixtures (the hardware has 3), D = 2.5. The others (learning rate, thresholds,
 initial weight and variance, median window, minimum object area) the paper leaves open; the defaults below are our
-documented choices, tuned on the library scenarios (see docs/algorithm.md).
+documented choices, swept on exports of the library scenarios (see docs/detector.md, "Parameters").
 """
 
 from __future__ import annotations
@@ -15,13 +15,13 @@ class GmmParams:
     """Modified-GMM parameters. Intensities are 8-bit gray levels (0..255)."""
 
     k: int = 3  # Gaussians per pixel (paper's hardware: 3)
-    alpha_w: float = 0.02  # weight learning rate α_w (eq. 2, 6)
+    alpha_w: float = 0.05  # weight learning rate α_w (eq. 2, 6); memory ~1/α_w = 20 frames
     d: float = 2.5  # match threshold in standard deviations (eq. 1, paper: 2.5)
-    t: float = 25.0  # foreground threshold on |X - B| in gray levels (eq. 9)
+    t: float = 35.0  # foreground threshold on |X - B| in gray levels (eq. 9)
     w0: float = 0.05  # weight of a new Gaussian (eq. 7)
     s0_sq: float = 225.0  # variance of a new Gaussian, gray levels² (eq. 7; s0 = 15)
     min_var: float = 16.0  # floor on s² so a perfectly flat background still matches noise (s >= 4)
-    median_window: int = 5  # length of each 1-D binary median filter (odd)
+    median_window: int = 3  # length of each 1-D binary median filter (odd); 5 erases objects under 3 px
     min_area_px: int = 4  # smallest 8-connected region reported as an object, pixels
 
     def __post_init__(self) -> None:

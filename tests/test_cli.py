@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import filecmp
 import json
+import math
 import re
 import sys
 import typing
@@ -161,8 +162,15 @@ def test_export_reads_back_with_consistent_ground_truth(two_exports):
     meta = rec.meta
     assert meta["scenario_name"] == "crossing_uav" and meta["scenario"]["duration_s"] == float(EXPORT_SECONDS)
     assert meta["versions"]["mujoco"] and meta["intrinsics"]["width_px"] == 640
-    # a forward camera with no tilt: the mounting the EKF needs, taken from the simulated poses
-    np.testing.assert_allclose(rec.rotation_body_from_cam, FORWARD_CAMERA_BODY_FROM_CAM, atol=1e-9)
+    # a forward camera pitched up by the scenario's tilt: the mounting the EKF needs, taken from the simulated poses
+    def body_from_cam(tilt_rad: float) -> np.ndarray:  # columns: image right, image down, optical axis (body axes)
+        c, s = math.cos(tilt_rad), math.sin(tilt_rad)
+        return np.array([[0.0, s, c], [-1.0, 0.0, 0.0], [0.0, -c, s]])
+
+    np.testing.assert_allclose(body_from_cam(0.0), FORWARD_CAMERA_BODY_FROM_CAM, atol=1e-12)
+    tilt = math.radians(meta["scenario"]["ego"]["camera"]["tilt_deg"])
+    assert tilt > 0  # the library's crossing_uav looks above the horizon (README "Scenarios")
+    np.testing.assert_allclose(rec.rotation_body_from_cam, body_from_cam(tilt), atol=1e-9)
     assert rec.has_masks and rec.has_objects and rec.has_true_motion
     assert len(rec.imu) == pytest.approx(float(EXPORT_SECONDS) * 500 + 1, abs=1)
     seen = 0

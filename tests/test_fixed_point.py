@@ -93,7 +93,9 @@ def test_decomposition_matches_eqs_10_11(d_px):
 
 
 def test_register_quantisation():
-    r = CoreRegisters.from_params(GmmParams())
+    """Q.15 rates, Q.4 variances and D², Q.8 threshold, rounded to nearest (explicit values, not the defaults)."""
+    p = GmmParams(alpha_w=0.02, w0=0.05, s0_sq=225.0, min_var=16.0, d=2.5, t=25.0)
+    r = CoreRegisters.from_params(p)
     assert (r.alpha_w_q15, r.w0_q15, r.s0_q4, r.min_var_q4, r.d2_q4, r.t_q8) == (655, 1638, 3600, 256, 100, 6400)
 
 

@@ -64,7 +64,7 @@ def test_nested_types_are_converted():
     assert sc.intruders[1].trajectory.type is TrajectoryType.ENCOUNTER
     assert enc.kind is EncounterKind.CROSSING
     assert isinstance(enc.speed_mps, float) and enc.angle_deg == -100.0
-    assert sc.ego.start_position_m == (0.0, 0.0, 30.0) and isinstance(sc.ego.path, tuple)
+    assert sc.ego.start_position_m == (0.0, 0.0, 120.0) and isinstance(sc.ego.path, tuple)
     assert isinstance(sc.intruders, tuple)
 
 
