@@ -160,11 +160,30 @@ class StructuresConfig:
 
 
 @dataclass(frozen=True)
+class WindConfig:
+    """Wind and turbulence acting on the ego (sim/wind.py). Zero by default: still air.
+
+    Gusts: each axis of the air velocity is mean + a first-order Gauss-Markov process (the low-order form of the
+    Dryden spectrum) of std ``gust_std_mps`` and correlation time ``gust_time_constant_s``; the airframe drag acts on
+    the velocity relative to the air. Turbulence moments: a body-frame torque of the same kind (std
+    ``torque_std_nm``, time constant ``torque_time_constant_s``), the net effect of uneven inflow over the rotors,
+    which the rate loop fights and the body-fixed camera sees as attitude jitter.
+    """
+
+    mean_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    gust_std_mps: float = 0.0
+    gust_time_constant_s: float = 3.0
+    torque_std_nm: float = 0.0
+    torque_time_constant_s: float = 0.3
+
+
+@dataclass(frozen=True)
 class WorldConfig:
     ground_size_m: float = 2000.0
     texture_px: int = 2048
     clouds: bool = True
     structures: StructuresConfig = field(default_factory=StructuresConfig)
+    wind: WindConfig = field(default_factory=WindConfig)
 
 
 @dataclass(frozen=True)

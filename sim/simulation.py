@@ -39,6 +39,7 @@ from sim.controller import QuadrotorController
 from sim.models import QUADROTOR
 from sim.trajectories import heading_quat_wxyz
 from sim.types import EgoState, IntruderState, SimStep, VelocityCommand
+from sim.wind import Wind
 from sim.world import World, build_world, check_rates
 
 PATH_POSITION_GAIN_PER_S = 1.0  # scripted flight: velocity correction per metre of position error
@@ -92,6 +93,8 @@ class Simulation:
             raise DependencyMissing(f"sim.Simulation needs sim.camera and sim.imu: {exc}") from exc
         streams = self.world.streams
         self._imu = ImuModel(ego.imu, _generator(streams.imu))
+        # advanced on control ticks: gusts and turbulence moments have time constants of 0.1 s and more
+        self._wind = Wind(scenario.world.wind, 1.0 / scenario.timing.control_hz, _generator(streams.wind))
         self._camera = EgoCamera(self.model, self.data, "ego_cam", ego.camera, dict(self.world.object_ids_by_body),
                                  _generator(streams.camera))
         self.intrinsics: CameraIntrinsics = self._camera.intrinsics
@@ -165,7 +168,13 @@ class Simulation:
         control_tick = i % self._div_control == 0
         if control_tick or capture_index is not None:
             self._set_intruders(t_s)
-        d.xfrc_applied[self._ego, :3] = QUADROTOR.drag_force_n(d.qvel[self._vadr:self._vadr + 3])
+        if control_tick and i > 0:
+            self._wind.step()
+        # drag acts on the velocity relative to the air; turbulence moments are body-frame torques (world here)
+        d.xfrc_applied[self._ego, :3] = QUADROTOR.drag_force_n(d.qvel[self._vadr:self._vadr + 3]
+                                                               - self._wind.air_velocity_mps)
+        if not self._wind.still:
+            d.xfrc_applied[self._ego, 3:] = d.xmat[self._ego].reshape(3, 3) @ self._wind.torque_body_nm
         mujoco.mj_step1(m, d)
         if control_tick:
             qv = d.qvel

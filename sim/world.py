@@ -57,11 +57,12 @@ class SeedStreams:
     intruders: tuple[np.random.SeedSequence, ...]  # one per IntruderSpec, declaration order
     imu: np.random.SeedSequence
     camera: np.random.SeedSequence
+    wind: np.random.SeedSequence
 
     @staticmethod
     def from_seed(seed: int, n_intruders: int) -> SeedStreams:
-        texture, sky, structures, intruders, imu, camera = np.random.SeedSequence(int(seed)).spawn(6)
-        return SeedStreams(texture, sky, structures, tuple(intruders.spawn(n_intruders)), imu, camera)
+        texture, sky, structures, intruders, imu, camera, wind = np.random.SeedSequence(int(seed)).spawn(7)
+        return SeedStreams(texture, sky, structures, tuple(intruders.spawn(n_intruders)), imu, camera, wind)
 
 
 def _rng(ss: np.random.SeedSequence) -> np.random.Generator:
