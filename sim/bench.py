@@ -6,8 +6,8 @@ Measured here (medians of several timed runs, each after a warm-up):
   reference: the scenario's physics rate (real time).
 * ``render_fps`` at 320×240, 640×480 and 1280×720: one detector-camera frame with the default camera settings
   (shadows and multisampling off, the camera model applied), through ``sim.render_bench.benchmark_render``; reference: the
-  60 frames/s target of the foundation issue. Wall-clock (``render_fps``, llvmpipe on every core) and per
-  CPU-second of the process (``render_fps_one_core``: the rate on one dedicated core).
+  60 frames/s target of the foundation issue. Wall-clock (``render_fps``, llvmpipe on every core) and on one core
+  (``render_fps_one_core``: llvmpipe rasterising in the calling thread, frames per CPU-second).
 * ``world_step_fps`` at 640×480: ``Simulation.step_frame`` on its scripted path, i.e. physics + controller + IMU +
   render + camera model + ground truth per camera frame; reference: the camera rate (real time).
 
@@ -23,6 +23,7 @@ import json
 import os
 import platform
 import statistics
+import subprocess
 import sys
 import time
 from collections.abc import Callable
@@ -113,15 +114,22 @@ def bench_render(plan: Plan, width_px: int, height_px: int) -> tuple[float, floa
     """Frames/s of one detector-camera frame (RGB render + camera model + gray + segmentation + ground truth) at the
     given size with the default camera settings, on the stand-alone textured scene of ``sim.render_bench``.
 
-    Returns (wall-clock frames/s, frames per CPU-second). llvmpipe renders on several threads, so the wall-clock
-    figure uses every core; the CPU-second figure (all of this process's threads counted) is the rate one
-    dedicated core would give, and it is the one the 60 frames/s target is about.
+    Returns (wall-clock frames/s in this process, frames/s on one core). llvmpipe rasterises on every core, so the
+    wall-clock figure uses the whole machine. The one-core figure comes from a child process with
+    ``LP_NUM_THREADS=0`` (Mesa then rasterises in the calling thread; it reads the variable once, when the driver
+    loads, hence the separate process), timed per CPU-second so that other load on a shared machine does not count.
     """
     from sim.render_bench import benchmark_render
 
     wall = benchmark_render(width_px, height_px, plan.render_frames_per_run, repeats=plan.runs, clock="wall")
-    cpu = benchmark_render(width_px, height_px, plan.render_frames_per_run, repeats=plan.runs, clock="cpu")
-    return float(wall), float(cpu)
+    code = ("from sim.render_bench import benchmark_render; "
+            f"print(benchmark_render({width_px}, {height_px}, {plan.render_frames_per_run}, repeats={plan.runs}, "
+            "clock='cpu'))")
+    env = dict(os.environ, LP_NUM_THREADS="0")
+    proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=False)
+    if proc.returncode != 0:
+        raise RuntimeError(f"one-core render benchmark ({width_px}x{height_px}) failed: {proc.stderr.strip()}")
+    return float(wall), float(proc.stdout.strip().splitlines()[-1])
 
 
 def bench_world_step(plan: Plan) -> tuple[float, list[float], float]:
@@ -179,7 +187,7 @@ def run_all(*, json_path: str | Path | None = None, quick: bool = False, progres
         result["render_fps"][key] = wall_fps
         result["render_fps_one_core"][key] = cpu_fps
         rows.append(Row("sim", f"render + camera model {key}", wall_fps, "frames/s", RENDER_TARGET_FPS, "target"))
-        rows.append(Row("sim", f"render + camera model {key}, per CPU-second (one core)", cpu_fps, "frames/s",
+        rows.append(Row("sim", f"render + camera model {key}, one core", cpu_fps, "frames/s",
                         RENDER_TARGET_FPS, "target"))
     result["sections"]["render"] = "measured"
 
