@@ -50,7 +50,8 @@ def _detector_name(text: str) -> str:
     return names[0]
 
 
-def _non_negative_int(text: str) -> int:
+def non_negative_int(text: str) -> int:
+    """argparse type: an integer >= 0 (shared by every ``uavtb`` subcommand that takes a count or a seed)."""
     try:
         v = int(text)
     except ValueError:
@@ -78,7 +79,7 @@ def add_commands(subparsers) -> None:
                    metavar="NAMES", help="comma-separated (default: sw,sw-carry,gmm,mog2,homo)")
     p.add_argument("--motion", choices=[m.value for m in MotionSource], default=MotionSource.IMU.value,
                    help="ego-motion from the IMU EKF (default) or the recorded true shift")
-    p.add_argument("--warmup", type=_non_negative_int, default=10, metavar="N",
+    p.add_argument("--warmup", type=non_negative_int, default=10, metavar="N",
                    help="frames not scored at the start of each recording (default 10)")
     p.add_argument("--json", type=Path, default=None, metavar="FILE", help="also write the figures as JSON")
     p.set_defaults(func=cmd_eval)

@@ -16,6 +16,7 @@ import importlib
 import sys
 from pathlib import Path
 
+from detector.cli import non_negative_int
 from detector.errors import UavtbError
 
 # Modules that add subcommands, imported only when present (a helper's package may not have landed yet).
@@ -44,22 +45,12 @@ def _positive_float(text: str) -> float:
     return v
 
 
-def _non_negative_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer seed, found {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"expected a seed >= 0, found {text!r}")
-    return v
-
-
 def _add_flight_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", metavar="SCENARIO", help="library scenario name (see `uavtb scenarios`) or YAML path")
     p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
     p.add_argument("--seconds", type=_positive_float, default=None, metavar="S",
                    help="fly only the first S seconds (default: the scenario's duration_s)")
-    p.add_argument("--seed", type=_non_negative_int, default=None, metavar="N",
+    p.add_argument("--seed", type=non_negative_int, default=None, metavar="N",
                    help="random seed (IMU noise, camera noise, wandering); default: the scenario's seed")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -153,7 +144,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=Path("results/demo"), metavar="DIR")
     p.add_argument("--scenario", default="crossing_uav", metavar="SCENARIO")
     p.add_argument("--seconds", type=_positive_float, default=None, metavar="S")
-    p.add_argument("--seed", type=_non_negative_int, default=None, metavar="N")
+    p.add_argument("--seed", type=non_negative_int, default=None, metavar="N")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=cmd_demo)
 
