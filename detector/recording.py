@@ -62,6 +62,11 @@ OBJECT_COLUMNS = (
 FORWARD_CAMERA_BODY_FROM_CAM = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 
 
+# how closely the shift implied by two recorded camera poses must match the recorded dx_px, dy_px for the reader to
+# attach the poses' homography to the true motion (the writer's own round trip agrees to about 1e-9 px)
+POSE_SHIFT_AGREEMENT_PX = 0.01
+
+
 def frame_file_name(index: int) -> str:
     """``NNNNNN.png`` for a frame index (0 <= index < 10**6)."""
     if not 0 <= index < 1_000_000:
@@ -467,6 +472,20 @@ class Recording:
             out.append({"index": index, "t_s": t_s, "pose": pose, "motion": motion})
         if not out:
             raise RecordingError(f"{p}: expected at least one frame row, found none")
+        # with both camera poses recorded, the true motion also carries the rotation's per-pixel homography
+        # (FrameMotion.homography_prev_from_cur) for detectors that compensate per pixel; only where the poses
+        # agree with the recorded shift (a converted flight may take its poses and its shifts from different
+        # sources, and then the recorded shift is what the user gave as the truth)
+        for prev, row in zip(out, out[1:], strict=False):
+            if row["motion"] is not None and prev["pose"] is not None and row["pose"] is not None:
+                rot = prev["pose"].rotation_world_from_cam.T @ row["pose"].rotation_world_from_cam
+                try:
+                    from_poses = FrameMotion.from_rotation(rot, self.intrinsics)
+                except ValueError:
+                    continue
+                dx, dy = row["motion"].dx_px, row["motion"].dy_px
+                if math.hypot(from_poses.dx_px - dx, from_poses.dy_px - dy) <= POSE_SHIFT_AGREEMENT_PX:
+                    row["motion"] = FrameMotion(dx, dy, from_poses.homography_prev_from_cur)
         n_meta = self.meta.get("n_frames")
         if n_meta is not None and n_meta != len(out):
             raise RecordingError(f"{p}: expected {n_meta} frame rows (meta.json n_frames), found {len(out)}")

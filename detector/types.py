@@ -79,14 +79,56 @@ class CameraPose:
 
 @dataclass(frozen=True)
 class FrameMotion:
-    """Background image shift since the previous frame, pixels (see module docstring for the sign)."""
+    """Background image shift since the previous frame, pixels (see module docstring for the sign).
+
+    ``dx_px``, ``dy_px``: the shift of the background at the principal point (the paper's single global shift).
+    ``homography_prev_from_cur``: optionally the whole rotation's image mapping, 9 floats (a 3 × 3 matrix, row
+    major): a static background point at pixel (u, v) of this frame was at H·(u, v, 1) (homogeneous, pixels) in
+    the previous frame. For a pure camera rotation R (previous camera ← current camera) H = K R K⁻¹; it carries what
+    one global shift cannot (roll, and the wider flow towards the image edges of a wide field of view). Detectors
+    that compensate per pixel use it; the paper's ``sw`` and the RTL core use (dx, dy) only. None when only the
+    shift is known (a converted flight without a rotation, a synthetic translation).
+    """
 
     dx_px: float
     dy_px: float
+    homography_prev_from_cur: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.dx_px) and np.isfinite(self.dy_px)):
             raise ValueError(f"FrameMotion: expected finite dx_px, dy_px, found ({self.dx_px!r}, {self.dy_px!r})")
+        h = self.homography_prev_from_cur
+        if h is not None:
+            values = tuple(float(x) for x in np.asarray(h, dtype=float).reshape(-1))
+            if len(values) != 9 or not all(np.isfinite(values)) or values[8] == 0.0:
+                raise ValueError(f"FrameMotion: homography_prev_from_cur: expected 9 finite values (a 3 x 3 matrix, "
+                                 f"row major, H[2, 2] != 0), found {h!r}")
+            object.__setattr__(self, "homography_prev_from_cur", values)
+
+    def homography(self) -> np.ndarray:
+        """H (3, 3) float64, previous-frame pixel ← current-frame pixel: the given homography, or else the pure
+        translation by the shift, [[1, 0, -dx], [0, 1, -dy], [0, 0, 1]]."""
+        if self.homography_prev_from_cur is not None:
+            return np.array(self.homography_prev_from_cur, dtype=np.float64).reshape(3, 3)
+        return np.array([[1.0, 0.0, -self.dx_px], [0.0, 1.0, -self.dy_px], [0.0, 0.0, 1.0]])
+
+    @staticmethod
+    def from_rotation(rotation_prev_from_cur_cam: np.ndarray, intrinsics: CameraIntrinsics) -> FrameMotion:
+        """The motion of a pure camera rotation. ``rotation_prev_from_cur_cam`` (3, 3): a direction in the current
+        camera's axes (OpenCV) → the same direction in the previous camera's. (dx, dy): the previous principal ray,
+        projected into the current camera, minus the principal point; H = K R K⁻¹. Raises ValueError for a rotation
+        of 90° or more (the previous optical axis is then behind the camera: no shift is defined)."""
+        r = np.asarray(rotation_prev_from_cur_cam, dtype=np.float64)
+        ray = r.T @ np.array([0.0, 0.0, 1.0])  # the previous principal ray in the current camera
+        if ray[2] <= 1e-9:
+            angle = float(np.degrees(np.arccos(np.clip(ray[2], -1.0, 1.0))))
+            raise ValueError(f"FrameMotion.from_rotation: expected a rotation below 90 degrees between frames, "
+                             f"found {angle:.1f} degrees")
+        k = intrinsics.matrix()
+        h = k @ r @ np.linalg.inv(k)
+        h = h / h[2, 2]
+        return FrameMotion(float(intrinsics.fx_px * ray[0] / ray[2]), float(intrinsics.fy_px * ray[1] / ray[2]),
+                           tuple(float(x) for x in h.reshape(-1)))
 
 
 ZERO_MOTION = FrameMotion(0.0, 0.0)

@@ -82,22 +82,16 @@ def fovy_from_hfov(width_px: int, height_px: int, hfov_deg: float) -> float:
 def true_motion(
     rotation_prev_world_from_cam: np.ndarray, rotation_world_from_cam: np.ndarray, intrinsics: CameraIntrinsics
 ) -> FrameMotion:
-    """Background shift from a camera rotation: the previous principal ray, projected into the current camera.
+    """Background motion from a camera rotation: the previous principal ray, projected into the current camera, and
+    the rotation's homography (``FrameMotion.from_rotation``).
 
     Both rotations are world←camera, OpenCV axes, (3, 3). Raises ValueError if the camera turned by 90° or more
     (the previous optical axis is then behind the camera and no shift is defined).
     """
-    ray_world = rotation_prev_world_from_cam[:, 2]
-    ray_cam = rotation_world_from_cam.T @ ray_world
-    if ray_cam[2] <= 1e-9:
-        angle = math.degrees(math.acos(max(-1.0, min(1.0, float(ray_cam[2])))))
-        raise ValueError(
-            f"true_motion: expected a camera rotation below 90° between captures, found {angle:.1f}° "
-            "(call EgoCamera.reset_motion() after teleporting the camera)"
-        )
-    u = intrinsics.fx_px * ray_cam[0] / ray_cam[2] + intrinsics.cx_px
-    v = intrinsics.fy_px * ray_cam[1] / ray_cam[2] + intrinsics.cy_px
-    return FrameMotion(float(u - intrinsics.cx_px), float(v - intrinsics.cy_px))
+    try:
+        return FrameMotion.from_rotation(rotation_prev_world_from_cam.T @ rotation_world_from_cam, intrinsics)
+    except ValueError as e:
+        raise ValueError(f"true_motion: {e} (call EgoCamera.reset_motion() after teleporting the camera)") from None
 
 
 @numba.njit(cache=True, nogil=True)
@@ -238,8 +232,9 @@ class EgoCamera:
         # Last: a GL context is only created once every argument has been checked.
         rw, rh = self.camera_model.render_size_px
         self._renderer = OffscreenRenderer(
-            model, max(rw, w), max(rh, h), multisample=config.multisample, shadows=config.shadows
-        )
+            model, max(rw, w), max(rh, h), multisample=config.multisample, shadows=config.shadows,
+            min_focal_px=self.intrinsics.fx_px * self.camera_model.supersample,
+        )  # fmt: skip
         self._raw = np.empty((rh, rw, 3), np.uint8)
 
     # ------------------------------------------------------------------ geometry
