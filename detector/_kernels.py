@@ -16,6 +16,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+_ROUND_INT = 1 << 20  # sw-carry's round half up of a pixel coordinate q in (-2^20, 2^20): int(q + 0.5 + 2^20) - 2^20
+_ROUND_BIAS = _ROUND_INT + 0.5
 _TINY_WEIGHT = 1e-12  # α_k = α_w / max(w_k, tiny): a Gaussian of weight 0 learns at rate 1 (docs/algorithm.md)
 
 
@@ -317,6 +319,101 @@ def step_integer3(w, m, v, w2, m2, v2, frame, bw, n_x, n_y, alpha_w, d2, t, w0, 
                 wa, wb, wc = np.float64(w[sr, sc, 0]), np.float64(w[sr, sc, 1]), np.float64(w[sr, sc, 2])
                 ma, mb, mc = np.float64(m[sr, sc, 0]), np.float64(m[sr, sc, 1]), np.float64(m[sr, sc, 2])
                 va, vb, vc = np.float64(v[sr, sc, 0]), np.float64(v[sr, sc, 1]), np.float64(v[sr, sc, 2])
+            else:
+                xf = np.float64(frame[fr, c + 1 if c + 1 < wd else wd - 1])
+                wa = wb = wc = w0
+                ma = mb = mc = xf
+                va = vb = vc = s0_sq
+            wa, wb, wc, ma, mb, mc, va, vb, vc, b = _update3(x, wa, wb, wc, ma, mb, mc, va, vb, vc,
+                                                             alpha_w, d2, w0, s0_sq, min_var)
+            _store3(w2, m2, v2, r, c, wa, wb, wc, ma, mb, mc, va, vb, vc)
+            bw[r, c] = 1 if abs(x - b) > t else 0
+
+
+@njit(cache=True, nogil=True)
+def _field_row(hm, off_x, off_y, off_x2, off_y2, r, src):
+    """sw-carry's per-pixel sources for output row ``r`` (docs/algorithm.md, "sw-carry"): ``src`` (W,) int64 gets
+    the flat index sr * W + sc of the previous model's cell for each column (-1: uncovered, fill), and the row's new
+    offsets go to (off_x2, off_y2).
+
+    The background now at (c, r) was at q = H·(c, r, 1) in the previous frame. Cell (sr, sc) of the previous model
+    describes the previous frame's point (sc + off_x, sr + off_y); the offset field is smooth (uniform under a
+    translation), so it is read at the cell nearest q, and sc = floor(q_x - off_x + 0.5) (round half up, as the
+    global carry). The new offset is that cell's point minus q (a small rotation's homography is locally a
+    translation, so this is also its offset from (c, r) in the current frame). Computed row by row ahead of the
+    update: fused into the update loop, the dependent loads (q → offset → model) cost a third more time.
+    """
+    h, wd = off_x.shape
+    x0 = hm[0, 1] * r + hm[0, 2]  # q = H·(c, r, 1) = (x0 + h00 c, y0 + h10 c) / (z0 + h20 c)
+    y0 = hm[1, 1] * r + hm[1, 2]
+    z0 = hm[2, 1] * r + hm[2, 2]
+    for c in range(wd):
+        iz = 1.0 / (z0 + hm[2, 0] * c)
+        qx = (x0 + hm[0, 0] * c) * iz
+        qy = (y0 + hm[1, 0] * c) * iz
+        # floor(z + 0.5) as the truncation of a positive number: a libm floor per value cost more than the rest
+        nr = int(qy + _ROUND_BIAS) - _ROUND_INT
+        nc = int(qx + _ROUND_BIAS) - _ROUND_INT
+        nr = 0 if nr < 0 else (h - 1 if nr >= h else nr)
+        nc = 0 if nc < 0 else (wd - 1 if nc >= wd else nc)
+        ox = np.float64(off_x[nr, nc])
+        oy = np.float64(off_y[nr, nc])
+        sc = int(qx - ox + _ROUND_BIAS) - _ROUND_INT
+        sr = int(qy - oy + _ROUND_BIAS) - _ROUND_INT
+        off_x2[r, c] = sc + ox - qx
+        off_y2[r, c] = sr + oy - qy
+        src[c] = sr * wd + sc if (0 <= sr < h and 0 <= sc < wd) else -1
+
+
+@njit(cache=True, nogil=True)
+def step_field(w, m, v, w2, m2, v2, off_x, off_y, off_x2, off_y2, frame, bw, hm, alpha_w, d2, t, w0, s0_sq,
+               min_var):
+    """sw-carry: per-pixel integer resampling of the model along the homography ``hm`` (3, 3) float64 (previous
+    pixel ← current pixel), the sub-pixel remainder carried per cell in the offset field (off_x, off_y) (H, W)
+    float32 (``_field_row``), then GMM update and BW; any K. Reads (w, m, v, off_x, off_y), writes (w2, m2, v2,
+    off_x2, off_y2). An uncovered cell gets the fill (w0, X(min(c+1, W-1), min(r+1, H-1)), s0²), as
+    ``step_integer``, and the neighbouring offset, so a pure translation gives exactly the global carry's shifts."""
+    h, wd, k_n = w.shape
+    src = np.empty(wd, np.int64)
+    wf, mf, vf = w.reshape(-1, k_n), m.reshape(-1, k_n), v.reshape(-1, k_n)
+    for r in range(h):
+        _field_row(hm, off_x, off_y, off_x2, off_y2, r, src)
+        fr = r + 1 if r + 1 < h else h - 1
+        for c in range(wd):
+            x = np.float64(frame[r, c])
+            s = src[c]
+            if s >= 0:
+                for k in range(k_n):
+                    w2[r, c, k] = wf[s, k]
+                    m2[r, c, k] = mf[s, k]
+                    v2[r, c, k] = vf[s, k]
+            else:
+                xf = frame[fr, c + 1 if c + 1 < wd else wd - 1]
+                for k in range(k_n):
+                    w2[r, c, k] = w0
+                    m2[r, c, k] = xf
+                    v2[r, c, k] = s0_sq
+            b = _gmm_update_pixel(w2, m2, v2, r, c, x, k_n, alpha_w, d2, w0, s0_sq, min_var)
+            bw[r, c] = 1 if abs(x - b) > t else 0
+
+
+@njit(cache=True, nogil=True)
+def step_field3(w, m, v, w2, m2, v2, off_x, off_y, off_x2, off_y2, frame, bw, hm, alpha_w, d2, t, w0, s0_sq,
+                min_var):
+    """``step_field`` for K = 3 (same arguments and semantics)."""
+    h, wd, _ = w.shape
+    src = np.empty(wd, np.int64)
+    wf, mf, vf = w.reshape(-1, 3), m.reshape(-1, 3), v.reshape(-1, 3)
+    for r in range(h):
+        _field_row(hm, off_x, off_y, off_x2, off_y2, r, src)
+        fr = r + 1 if r + 1 < h else h - 1
+        for c in range(wd):
+            x = np.float64(frame[r, c])
+            s = src[c]
+            if s >= 0:
+                wa, wb, wc = np.float64(wf[s, 0]), np.float64(wf[s, 1]), np.float64(wf[s, 2])
+                ma, mb, mc = np.float64(mf[s, 0]), np.float64(mf[s, 1]), np.float64(mf[s, 2])
+                va, vb, vc = np.float64(vf[s, 0]), np.float64(vf[s, 1]), np.float64(vf[s, 2])
             else:
                 xf = np.float64(frame[fr, c + 1 if c + 1 < wd else wd - 1])
                 wa = wb = wc = w0

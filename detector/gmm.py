@@ -27,7 +27,7 @@ class CompensationMode(enum.Enum):
 
     NONE = "none"  # plain GMM: the model never moves (the paper's "GMM based BS" row)
     INTERPOLATE = "interpolate"  # the paper: integer shift + fractional interpolation of every memory, every frame
-    CARRY = "carry"  # integer shifts only; the fractional remainder is carried into the next frame
+    CARRY = "carry"  # integer shifts only (per pixel along the rotation); the fractional remainder is carried
 
 
 def split_offset(p: float) -> tuple[int, float]:
@@ -74,8 +74,9 @@ class ModifiedGmmDetector:
         self._w = self._m = self._v = None
         self._w2 = self._m2 = self._v2 = None
         self._bw = None
-        self._carry_x = 0.0  # sw-carry: accumulated sampling offset not yet applied, pixels, in [-0.5, 0.5)
-        self._carry_y = 0.0
+        # sw-carry: per model cell, the sub-pixel offset of the scene point it describes from the pixel it sits
+        # at in the current frame (x, y), pixels, about [-0.5, 0.5): the remainder not yet applied
+        self._off_x = self._off_y = self._off_x2 = self._off_y2 = None
 
     @property
     def shape(self) -> tuple[int, int] | None:
@@ -84,9 +85,22 @@ class ModifiedGmmDetector:
 
     @property
     def carry_px(self) -> tuple[float, float]:
-        """sw-carry's remainder (x, y) of the sampling offset not yet applied: the model's pixel (u, v) describes
-        the scene point that the current frame shows at (u - carry_x, v - carry_y). (0, 0) for the other modes."""
-        return self._carry_x, self._carry_y
+        """sw-carry's remainder (x, y) of the sampling offset not yet applied, at the image centre: the model's
+        pixel (u, v) describes the scene point that the current frame shows at (u - carry_x, v - carry_y). Under a
+        pure translation the remainder is the same everywhere; under a rotation it varies (``offset_field_px``).
+        (0, 0) for the other modes and before the first frame."""
+        if self._off_x is None:
+            return 0.0, 0.0
+        h, w = self._shape
+        return -float(self._off_x[h // 2, w // 2]), -float(self._off_y[h // 2, w // 2])
+
+    def offset_field_px(self) -> tuple[np.ndarray, np.ndarray]:
+        """sw-carry: copies of the per-cell offsets (x, y), each (H, W) float32, pixels: model cell (u, v) describes
+        the scene point that the current frame shows at (u + off_x, v + off_y). Raises ValueError in other modes or
+        before the first frame."""
+        if self._off_x is None:
+            raise ValueError(f"{self.name}: expected an offset field (sw-carry after its first frame), found none")
+        return self._off_x.copy(), self._off_y.copy()
 
     def model(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Copies of the current model (w, m, s²), each (H, W, K) float32. Raises ValueError before the first frame."""
@@ -102,14 +116,18 @@ class ModifiedGmmDetector:
 
     @property
     def model_bytes_per_px(self) -> int:
-        """Bytes of model state per pixel (w, m, s² for K Gaussians, float32), not counting the double buffer."""
-        return 3 * self.params.k * 4
+        """Bytes of model state per pixel (w, m, s² for K Gaussians, float32; sw-carry also its two float32
+        offsets), not counting the double buffer."""
+        return 3 * self.params.k * 4 + (8 if self.mode is CompensationMode.CARRY else 0)
 
     def _allocate(self, shape: tuple[int, int]) -> None:
         h, w = shape
         k = self.params.k
         self._w, self._m, self._v, self._w2, self._m2, self._v2 = (np.empty((h, w, k), np.float32) for _ in range(6))
         self._bw = np.empty((h, w), np.uint8)
+        if self.mode is CompensationMode.CARRY:
+            self._off_x, self._off_y = np.zeros((h, w), np.float32), np.zeros((h, w), np.float32)
+            self._off_x2, self._off_y2 = np.empty((h, w), np.float32), np.empty((h, w), np.float32)
         self._shape = (h, w)
 
     # -- processing ----------------------------------------------------------------------------------------------
@@ -135,13 +153,11 @@ class ModifiedGmmDetector:
             step_integer(self._w, self._m, self._v, self._w2, self._m2, self._v2, gray, self._bw,
                                   0, 0, *args)
         elif self.mode is CompensationMode.CARRY:
-            self._carry_x += px
-            self._carry_y += py
-            nx, ny = carry_round(self._carry_x), carry_round(self._carry_y)
-            self._carry_x -= nx
-            self._carry_y -= ny
-            step_integer(self._w, self._m, self._v, self._w2, self._m2, self._v2, gray, self._bw,
-                                  nx, ny, *args)
+            step_field = _kernels.step_field3 if k3 else _kernels.step_field
+            step_field(self._w, self._m, self._v, self._w2, self._m2, self._v2, self._off_x, self._off_y,
+                       self._off_x2, self._off_y2, gray, self._bw, motion.homography(), *args)
+            self._off_x, self._off_x2 = self._off_x2, self._off_x
+            self._off_y, self._off_y2 = self._off_y2, self._off_y
         else:
             ix, fx = split_offset(px)
             iy, fy = split_offset(py)

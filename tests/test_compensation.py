@@ -137,8 +137,11 @@ def test_sw_carry_keeps_remainder_in_half_pixel():
         total += -dx
         rx, _ = det.carry_px
         assert -0.5 <= rx < 0.5
-    # the integer shifts applied plus the carried remainder add up to the total offset exactly
-    assert abs((total - det.carry_px[0]) - round(total - det.carry_px[0])) < 1e-9
+    # the integer shifts applied plus the carried remainder add up to the total offset (to the float32 precision
+    # the per-cell offsets are stored in)
+    assert abs((total - det.carry_px[0]) - round(total - det.carry_px[0])) < 1e-6
+    off_x, off_y = det.offset_field_px()  # a translation keeps the remainder uniform
+    assert np.all(off_x == off_x[0, 0]) and np.all(off_y == 0.0)
 
 
 def _ref_update(w, m, v, frame, p: GmmParams):
@@ -203,3 +206,61 @@ def test_fused_kernels_equal_reference_compensation_plus_update(k, dxdy):
             np.testing.assert_allclose(out[0], ew, atol=2e-5, err_msg=kern.__name__)
             np.testing.assert_allclose(out[1], em, atol=2e-3, err_msg=kern.__name__)
             assert np.count_nonzero((bw > 0) != ebw) <= 2, kern.__name__
+
+
+def _rot(axis: int, angle_rad: float) -> np.ndarray:
+    c, s = np.cos(angle_rad), np.sin(angle_rad)
+    i, j = [(1, 2), (2, 0), (0, 1)][axis]
+    r = np.eye(3)
+    r[i, i] = r[j, j] = c
+    r[i, j], r[j, i] = -s, s
+    return r
+
+
+def test_sw_carry_follows_a_rotating_camera_per_pixel():
+    """A camera rolling 0.5 °/frame and yawing ±0.4 °/frame at 60° HFOV over a far textured scene: roll moves the
+    corners by 0.8 px a frame in different directions, which no single shift can follow. Given the rotation's
+    homography (FrameMotion.from_rotation), sw-carry's model follows the scene everywhere: its background equals the
+    frame sampled at each cell's carried offset, and the background alone gives no foreground. Given only the
+    centre's (dx, dy), the same frames do give foreground (the test can fail)."""
+    from detector.types import CameraIntrinsics
+
+    intr = CameraIntrinsics.from_hfov(W, H, 60.0)
+    k = intr.matrix()
+    side = 3 * W
+    k_scene = np.array([[intr.fx_px, 0.0, side / 2], [0.0, intr.fy_px, side / 2], [0.0, 0.0, 1.0]])
+    rng = np.random.default_rng(4)
+    tex = cv2.GaussianBlur(rng.normal(0, 1, (side, side)).astype(np.float32), (0, 0), 2.5)
+    tex = cv2.normalize(tex, None, 30.0, 220.0, cv2.NORM_MINMAX)
+    n = 36
+    rots = [_rot(2, np.radians(0.5) * i) @ _rot(1, np.radians(0.4) * (i if i < n // 2 else n - i))
+            for i in range(n)]
+    frames = [np.clip(np.rint(cv2.warpPerspective(tex, k_scene @ r @ np.linalg.inv(k), (W, H),
+                                                  flags=cv2.INTER_CUBIC | cv2.WARP_INVERSE_MAP)), 0, 255
+                      ).astype(np.uint8) for r in rots]
+    motions = [None] + [FrameMotion.from_rotation(a.T @ b, intr) for a, b in zip(rots, rots[1:], strict=False)]
+    inner = (slice(8, H - 8), slice(8, W - 8))
+
+    det = make_sw_carry()
+    errs = []
+    for i, (img, mo) in enumerate(zip(frames, motions, strict=True)):
+        out = det.process(img, mo)
+        assert not out.mask.any(), (i, int(out.mask.sum()))
+        if i:
+            off_x, off_y = det.offset_field_px()
+            assert np.abs(off_x).max() <= 0.55 and np.abs(off_y).max() <= 0.55
+            gx, gy = np.meshgrid(np.arange(W, dtype=np.float32), np.arange(H, dtype=np.float32))
+            truth = cv2.remap(img.astype(np.float32), gx + off_x, gy + off_y, cv2.INTER_LINEAR)
+            errs.append(float(np.abs(det.background() - truth)[inner].mean()))
+    # the model stays registered to within a few gray levels of the truth on a texture of 30..220 (the remainder is
+    # read at the cell nearest q and the local flow taken as a translation: the small drift this leaves is what
+    # the GMM's learning absorbs; docs/algorithm.md)
+    assert max(errs) < 5.0, errs
+    off_x, off_y = det.offset_field_px()
+    assert off_x.std() > 0.1 or off_y.std() > 0.1  # the remainders do differ across the image under roll
+
+    det.reset()
+    fg = 0
+    for img, mo in zip(frames, motions, strict=True):
+        fg += int(det.process(img, None if mo is None else FrameMotion(mo.dx_px, mo.dy_px)).mask.sum())
+    assert fg > 200, fg
