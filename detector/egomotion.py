@@ -12,12 +12,26 @@ The paper (section III.1) extracts dx, dy "using two extended Kalman filters" wi
   accel_pitch_head_on with σ = 0.5 m/s² and no rate gate, 0.05 px with these settings, 0.03 px with the ZARU).
 * EKF 2, heading (state [yaw ψ, gyro bias b_z]): propagated by ψ' = (sin φ ω_y + cos φ ω_z) / cos θ with EKF 1's
   tilt (its Jacobian couples ψ to b_z). No sensor sees heading, so b_z is invisible to gravity.
-* Both EKFs take a zero-angular-rate update (ZARU) while |gyro - bias| < ``zero_rate_gate_radps`` (0.03 rad/s):
-  then the vehicle is (nearly) not rotating and the gyro reads its bias, b = gyro with σ = 0.02 rad/s per sample.
+* Both EKFs take a zero-angular-rate update (ZARU), b = gyro with σ = 0.02 rad/s per sample, while the gyro is
+  still: over the last ``zero_rate_window_s`` (0.25 s) of samples its standard deviation on every axis stays below
+  ``zero_rate_std_factor`` (1.3) × the white noise of the configured density at the sample rate (5 σ of that
+  std's estimate over 125 samples), and the window's mean is consistent with the bias estimate: within
+  ``zero_rate_gate_radps`` (0.03 rad/s, above any plausible turn-on bias) and within a chi-square test on the
+  filters' bias covariance, the mean's noise and ``zero_rate_allowance_radps`` (0.002 rad/s of true rate a vehicle
+  holding its attitude keeps). A still gyro reads its bias plus white noise; a vehicle jittering in turbulence does
+  not, though its rate crosses zero all the time. The earlier per-sample gate, |gyro - bias| < 0.03 rad/s, fired on
+  35 % of the samples of a turbulent flight (rate 0.05 rad/s RMS) and took the jitter for bias: 0.27 px per frame
+  of dy error, 64 px summed over 8 s of crossing_uav in turbulence. A 0.1 s window with a 2 × std bound still took
+  slow jitter for stillness (38 px summed); this test does not fire in that flight (13 px summed, the uncorrected
+  turn-on bias, the same as with no ZARU), and still air keeps its 0.2–0.5 px. Where the vehicle is at rest before
+  the flight (the simulator's ``ego.imu.preflight_s``, a flight controller's calibration at arming) the filter
+  learns the turn-on bias there: then 0.6–1.3 px summed over the turbulent 8 s. In calm flight it keeps learning;
+  in turbulence it holds what it has. The cost: a steady rotation slower than the gate, with no jitter at all, is
+  taken for bias while it lasts.
   This is what matters for the detector: a GMM integrates the motion error over its memory (~1/α_w = 50 frames),
   so a residual bias of 0.005 rad/s (the turn-on bias) drifts the model 2–4 px against the scene even though the
   per-frame error is only 0.04–0.08 px. Measured on the library exports: drift over 8 s from 4–13 px without the
-  ZARU to 0.1–1.3 px with it. The cost: a deliberate rotation slower than the gate is taken for bias while it lasts.
+  ZARU to 0.1–1.3 px with it (in still air, without a pre-flight segment).
 
 Per camera frame the camera's rotation between the two frame times comes from integrating the bias-corrected
 gyro (trapezoidal between samples; the last partial interval up to the frame time with the last rate held, and the
@@ -32,6 +46,7 @@ Axes: body x forward, y left, z up (the IMU's); camera x right, y down, z optica
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
@@ -41,6 +56,7 @@ from filterpy.kalman import ExtendedKalmanFilter
 from detector.types import CameraIntrinsics, FrameMotion, ImuSample
 
 GRAVITY_MPS2 = 9.80665
+_CHI2_3DOF_99 = 11.345  # the 99 % point of the chi-square distribution with 3 degrees of freedom
 
 # Camera axes of a forward camera with no tilt, as rows in body coordinates: cam x = -body y, cam y = -body z,
 # cam z = body x.
@@ -60,13 +76,18 @@ class EgoMotionConfig:
     accel_gate_mps2: float = 0.3  # use the accelerometer only when | |f| - g | is below this ...
     accel_rate_gate_radps: float = 0.1  # ... and the vehicle is hardly rotating (see the module docstring)
     # zero-angular-rate update of all three biases while |gyro - bias| is below this (None: off)
-    zero_rate_gate_radps: float | None = 0.03
+    # zero-angular-rate update while the gyro is still (see the module docstring; gate None: off)
+    zero_rate_gate_radps: float | None = 0.03  # |window mean - bias| below this, rad/s
+    zero_rate_window_s: float = 0.25  # the window, s
+    zero_rate_std_factor: float = 1.3  # per-axis std in the window below this × the white noise per sample
+    zero_rate_allowance_radps: float = 0.002  # true rate a vehicle holding its attitude may keep, rad/s
     zero_rate_sigma_radps: float = 0.02
     initial_tilt_sigma_rad: float = 0.1
 
     def __post_init__(self) -> None:
         for name in ("gyro_noise_density_radps_rthz", "gyro_bias_rw_radps2_rthz", "gyro_turn_on_bias_radps",
                      "accel_gravity_sigma_mps2", "accel_gate_mps2", "accel_rate_gate_radps", "zero_rate_sigma_radps",
+                     "zero_rate_window_s", "zero_rate_std_factor", "zero_rate_allowance_radps",
                      "initial_tilt_sigma_rad"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
@@ -87,18 +108,15 @@ def _so3_exp(phi: np.ndarray) -> np.ndarray:
 
 def motion_from_rotation(rotation_prev_from_cur_body: np.ndarray, intrinsics: CameraIntrinsics,
                          rotation_cam_from_body: np.ndarray) -> FrameMotion:
-    """Image shift of the background for a body rotation between two frames.
+    """Image motion of the background for a body rotation between two frames.
 
     ``rotation_prev_from_cur_body`` (3, 3): the current body orientation in the previous body frame (the product
-    of the gyro increments). The previous principal ray e_z (previous camera) is expressed in the current camera,
-    R_cb ΔRᵀ R_cbᵀ e_z = r, and projected: dx = fx r_x / r_z, dy = fy r_y / r_z (pixels).
+    of the gyro increments). In camera axes the rotation is R = R_cb ΔR R_cbᵀ (current camera → previous camera);
+    ``FrameMotion.from_rotation`` gives the shift of the previous principal ray (dx, dy, pixels) and the per-pixel
+    homography H = K R K⁻¹.
     """
     r_cb = rotation_cam_from_body
-    r = r_cb @ (rotation_prev_from_cur_body.T @ (r_cb.T @ np.array([0.0, 0.0, 1.0])))
-    if r[2] <= 1e-9:
-        raise ValueError(f"ego-motion: expected a rotation under 90 degrees between frames, found one that turns "
-                         f"the principal ray to {r.tolist()}")
-    return FrameMotion(float(intrinsics.fx_px * r[0] / r[2]), float(intrinsics.fy_px * r[1] / r[2]))
+    return FrameMotion.from_rotation(r_cb @ rotation_prev_from_cur_body @ r_cb.T, intrinsics)
 
 
 def _h_zaru_tilt(x):
@@ -164,6 +182,7 @@ class EgoMotionEstimator:
         self._rot = np.eye(3)  # body rotation since the last frame time: prev-frame body ← now
         self._frame_t: float | None = None
         self._n_samples = 0
+        self._window: deque[tuple[float, np.ndarray]] = deque()  # (t_s, gyro) of the zero-rate window
 
     @property
     def gyro_bias_radps(self) -> np.ndarray:
@@ -252,6 +271,7 @@ class EgoMotionEstimator:
             self._last_t = self._ekf_t = t
             self._last_rate = gyro - self.gyro_bias_radps
             self._n_samples = 1
+            self._window.append((t, gyro))
             return
         bias = self.gyro_bias_radps
         rate = gyro - bias
@@ -271,7 +291,7 @@ class EgoMotionEstimator:
         if (abs(float(np.linalg.norm(acc)) - GRAVITY_MPS2) < c.accel_gate_mps2
                 and float(np.linalg.norm(rate)) < c.accel_rate_gate_radps):
             self._tilt.update(acc.reshape(3, 1), self._h_accel_jacobian, self._h_accel)
-        if c.zero_rate_gate_radps is not None and float(np.linalg.norm(rate)) < c.zero_rate_gate_radps:
+        if c.zero_rate_gate_radps is not None and self._gyro_is_still(t, gyro):
             # zero-angular-rate update: while the vehicle is not rotating, the gyro reads its bias
             r_zaru = np.eye(2) * c.zero_rate_sigma_radps**2
             self._tilt.update(gyro[:2].reshape(2, 1), _h_zaru_tilt_jacobian, _h_zaru_tilt, R=r_zaru)
@@ -279,6 +299,31 @@ class EgoMotionEstimator:
         self._last_t = self._ekf_t = t
         self._last_rate = gyro - self.gyro_bias_radps
         self._n_samples += 1
+
+    def _gyro_is_still(self, t: float, gyro: np.ndarray) -> bool:
+        """Add the sample to the zero-rate window and test it (module docstring): a full window whose per-axis
+        std is within the white noise and whose mean is within the gate of the bias estimate."""
+        c = self.config
+        win = self._window
+        win.append((t, gyro))
+        while t - win[0][0] > c.zero_rate_window_s + 1e-9:
+            win.popleft()
+        span = t - win[0][0]
+        if len(win) < 8 or span < c.zero_rate_window_s * (1.0 - 1.0 / len(win)) - 1e-9:
+            return False
+        g = np.array([x for _, x in win])
+        white_var = c.gyro_noise_density_radps_rthz**2 * (len(win) - 1) / span  # per sample, (rad/s)²
+        if float(g.var(axis=0).max()) > c.zero_rate_std_factor**2 * white_var:
+            return False
+        # the window's mean against the bias estimate: within the gate, and consistent with the filters' own
+        # bias uncertainty (a chi-square test, 3 degrees of freedom, 1 %) plus the mean's noise and the true
+        # rate a still vehicle may keep (zero_rate_allowance_radps)
+        innov = g.mean(axis=0) - self.gyro_bias_radps
+        if float(np.linalg.norm(innov)) >= c.zero_rate_gate_radps:
+            return False
+        p_bias = np.array([self._tilt.P[2, 2], self._tilt.P[3, 3], self._head.P[1, 1]])
+        s = p_bias + white_var / len(win) + c.zero_rate_allowance_radps**2
+        return float(np.sum(innov**2 / s)) < _CHI2_3DOF_99
 
     def add_imu_samples(self, samples: Iterable[ImuSample]) -> None:
         for s in samples:

@@ -84,6 +84,7 @@ _RULES: dict[tuple[type, str], tuple[Callable, str]] = {
     (schema.ImuConfig, "accel_noise_density_mps2_rthz"): (_non_negative, "a noise density >= 0"),
     (schema.ImuConfig, "accel_bias_rw_mps3_rthz"): (_non_negative, "a bias random walk >= 0"),
     (schema.ImuConfig, "accel_turn_on_bias_mps2"): (_non_negative, "a turn-on bias std >= 0"),
+    (schema.ImuConfig, "preflight_s"): (_between(0.0, 60.0), "a pre-flight duration in 0..60 s"),
     (schema.VelocitySetpoint, "t_s"): (_non_negative, "a time >= 0 s"),
     (schema.VelocitySetpoint, "velocity_mps"): (lambda v: math.hypot(*v) <= 20.0,
                                                 "a velocity of at most 20 m/s (the ego's envelope)"),

@@ -79,6 +79,10 @@ class ImuConfig:
     accel_noise_density_mps2_rthz: float = 2.0e-3  # m/s²/√Hz
     accel_bias_rw_mps3_rthz: float = 3.0e-4
     accel_turn_on_bias_mps2: float = 0.05
+    # IMU readings before t = 0 with the vehicle at rest in its initial attitude, s: what a flight controller
+    # records while it calibrates the gyro at arming; recordings carry them (t_s < 0) and the estimator learns the
+    # turn-on bias from them. 0: the log starts with the flight, as a log cut at take-off would.
+    preflight_s: float = 2.0
 
 
 @dataclass(frozen=True)

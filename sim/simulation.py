@@ -101,7 +101,22 @@ class Simulation:
         self._tick = 0
         self._frame_index = -1
         self._closed = False
-        self._pending_imu: list[ImuSample] = []
+        self._pending_imu: list[ImuSample] = self._preflight_imu(ego.imu.preflight_s)
+
+    def _preflight_imu(self, duration_s: float) -> list[ImuSample]:
+        """IMU readings at t = -duration_s .. -1/rate with the ego at rest in its initial attitude: zero body
+        rate, specific force = gravity's reaction (R_wbᵀ (0, 0, g)). They come with frame 0, as the log a flight
+        controller keeps while it calibrates its gyro at arming. A modelling shortcut: the run itself starts in
+        trimmed flight at t = 0, so the vehicle does not take off in between."""
+        rate = self.scenario.ego.imu.rate_hz
+        n = int(math.floor(duration_s * rate + 1e-9))
+        if n == 0:
+            return []
+        rot_world_from_body = np.empty(9)
+        mujoco.mju_quat2Mat(rot_world_from_body, self.data.qpos[self._qadr + 3:self._qadr + 7])
+        g = float(np.linalg.norm(self.model.opt.gravity))
+        accel = rot_world_from_body.reshape(3, 3).T @ np.array([0.0, 0.0, g])
+        return [self._imu.sample(-k / rate, np.zeros(3), accel) for k in range(n, 0, -1)]
 
     # ----------------------------------------------------------------------------------------------------------
     def _init_state(self) -> None:

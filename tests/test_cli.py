@@ -172,7 +172,9 @@ def test_export_reads_back_with_consistent_ground_truth(two_exports):
     assert tilt > 0  # the library's crossing_uav looks above the horizon (README "Scenarios")
     np.testing.assert_allclose(rec.rotation_body_from_cam, body_from_cam(tilt), atol=1e-9)
     assert rec.has_masks and rec.has_objects and rec.has_true_motion
-    assert len(rec.imu) == pytest.approx(float(EXPORT_SECONDS) * 500 + 1, abs=1)
+    # the flight's samples and the 2 s pre-flight segment before t = 0 (ego.imu.preflight_s)
+    assert len(rec.imu) == pytest.approx(float(EXPORT_SECONDS) * 500 + 1 + 1000, abs=1)
+    assert rec.imu.t_s[0] == pytest.approx(-2.0) and rec.imu_between(0)[-1].t_s == 0.0
     seen = 0
     for item in rec:
         f = item.frame

@@ -154,7 +154,11 @@ def test_frames_carry_the_imu_samples_since_the_previous_frame():
     sc = _scenario(HOVER, 1.0)
     steps, sim = _run(sc)
     assert sim.n_frames == 31 and len(steps) == 31
-    assert [s.t_s for s in steps[0].imu] == [0.0] and steps[0].frame.t_s == 0.0
+    # frame 0 brings the pre-flight readings (the vehicle at rest before t = 0, ego.imu.preflight_s) and t = 0
+    rate = sc.ego.imu.rate_hz
+    n_pre = int(round(sc.ego.imu.preflight_s * rate))
+    assert n_pre == 1000 and steps[0].frame.t_s == 0.0
+    np.testing.assert_allclose([s.t_s for s in steps[0].imu], np.arange(-n_pre, 1) / rate, atol=1e-12)
     per_frame = sc.ego.imu.rate_hz / sc.ego.camera.rate_hz  # 16.67: frames alternate 16 and 17 samples
     for prev, st in zip(steps, steps[1:], strict=False):
         ts = [s.t_s for s in st.imu]
@@ -162,7 +166,7 @@ def test_frames_carry_the_imu_samples_since_the_previous_frame():
         assert all(prev.frame.t_s < t <= st.frame.t_s + 1e-12 for t in ts) and ts == sorted(ts)
         assert st.ego.t_s == st.frame.t_s
     # together: every IMU tick exactly once, on the physics clock
-    all_t = np.array([s.t_s for st in steps for s in st.imu])
+    all_t = np.array([s.t_s for st in steps for s in st.imu if s.t_s >= 0.0])
     np.testing.assert_allclose(all_t, np.arange(len(all_t)) / sc.ego.imu.rate_hz, atol=1e-12)
     assert len(all_t) == sc.ego.imu.rate_hz * sc.duration_s + 1
     assert steps[-1].frame.t_s == pytest.approx(1.0)
@@ -201,3 +205,27 @@ def test_rates_that_do_not_divide_and_bad_commands_are_rejected():
     sim.close()  # idempotent
     with pytest.raises(RuntimeError, match="closed"):
         sim.step_frame()
+
+
+def test_preflight_readings_are_a_vehicle_at_rest_in_its_initial_attitude():
+    """Before t = 0 the gyro reads only noise (biases off here) and the accelerometer gravity's reaction in the
+    initial attitude; ego.imu.preflight_s = 0 leaves them out."""
+    imu = ImuConfig(gyro_turn_on_bias_radps=0.0, gyro_bias_rw_radps2_rthz=0.0, accel_turn_on_bias_mps2=0.0,
+                    accel_bias_rw_mps3_rthz=0.0)
+    sc = _scenario((VelocitySetpoint(0.0, (6.0, 0.0, 0.0)),), 0.2, imu=imu)
+    with Simulation(sc, render=False) as sim:
+        first = sim.step_frame()
+    pre = [s for s in first.imu if s.t_s < 0.0]
+    assert len(pre) == 1000
+    gyro = np.array([s.gyro_radps for s in pre])
+    accel = np.array([s.accel_mps2 for s in pre])
+    std = imu.gyro_noise_density_radps_rthz * math.sqrt(imu.rate_hz)
+    assert np.all(np.abs(gyro.mean(axis=0)) < 5 * std / math.sqrt(len(pre)))
+    assert np.all(np.abs(gyro.std(axis=0) / std - 1.0) < 0.15)
+    gravity_body = first.ego.rotation_world_from_body().T @ np.array([0.0, 0.0, GRAVITY_MPS2])
+    assert gravity_body[0] < -0.1  # trimmed for 6 m/s: pitched nose down, so gravity shows on body x
+    accel_std = imu.accel_noise_density_mps2_rthz * math.sqrt(imu.rate_hz)
+    np.testing.assert_allclose(accel.mean(axis=0), gravity_body, atol=5 * accel_std / math.sqrt(len(pre)))
+    no_pre = dataclasses.replace(imu, preflight_s=0.0)
+    with Simulation(_scenario((VelocitySetpoint(0.0, (6.0, 0.0, 0.0)),), 0.2, imu=no_pre), render=False) as sim:
+        assert [s.t_s for s in sim.step_frame().imu] == [0.0]
