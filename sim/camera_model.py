@@ -4,26 +4,37 @@ Pipeline, in this order, for an (H, W, 3) RGB frame (``CameraModelConfig`` field
 
 1. **Anti-aliasing.** The rasteriser samples each pixel at one point, so a geometric edge (a building, a pole, the
    horizon) jumps by whole pixels while the camera turns by fractions of one, and every such edge flickers; textures
-   are already filtered (mipmaps) and do not. Three remedies, measured with the shimmer test of
-   tests/test_camera_model.py (static scene with high-contrast boxes and poles, 0.13 px / 0.07 px rotation steps,
-   motion compensated exactly; "over T" = edge pixels changing by more than the detector's 25 DN threshold) at
-   640×480, with the cost of the RGB pass on llvmpipe (2 threads); figures as measured when this was written
-   (``pytest -s tests/test_camera_model.py -k shimmer`` prints the current ones at 320×240):
+   are already filtered (mipmaps) and do not. The remedies, measured with the shimmer test of
+   tests/test_camera_model.py (static scene with high-contrast boxes and poles, 12 frames, 0.13 px / 0.07 px
+   rotation steps, motion compensated exactly; "over T" = edge pixels changing by more than the detector's
+   threshold ``GmmParams().t`` = 35 DN) at 640×480, noise-free, with the one-core rate of a whole detector-camera
+   frame (``benchmark_render(640, 480, clock="cpu")`` with ``LP_NUM_THREADS=0``, frames per CPU-second, medians of
+   3 interleaved runs on a shared 2-core machine; ``pytest -s tests/test_camera_model.py -k shimmer`` prints the
+   current shimmer figures at 320×240):
 
-   ========================  ==============  ==========  ================
-   setting                   p99 at edges    over T      frame cost
-   ========================  ==============  ==========  ================
-   raw (no PSF)              176 DN          9.1 %       1×
-   PSF σ 0.6 (default)       115 DN          7.2 %       1×
-   4× MSAA + PSF             21 DN           0.08 %      ~2.5×
-   2×2 supersample + PSF     52 DN           6.8 %       ~3×
-   ========================  ==============  ==========  ================
+   ========================  ==============  ==========  ====================
+   setting                   p99 at edges    over T      frames/s, one core
+   ========================  ==============  ==========  ====================
+   raw (no PSF)              176 DN          5.4 %       –
+   PSF σ 0.6 (default)       115 DN          6.4 %       81 (77–88)
+   PSF σ 0.8                 85 DN           7.0 %       not measured
+   PSF σ 1.0                 68 DN           6.4 %       80 (75–86)
+   4× MSAA + PSF σ 0.6       21 DN           0.00 %      36 (36–38)
+   2×2 supersample + PSF     52 DN           3.7 %       33 (31–34)
+   ========================  ==============  ==========  ====================
 
-   4× MSAA (``CameraConfig.multisample``: MSAA's rotated sample grid gives 5 coverage levels on near-axis edges,
-   a 2×2 ordered grid only 3) plus the PSF is the only setting that stops the flicker, and the cheapest of the
-   anti-aliasing ones, but it does not fit 60 frames/s at 640×480 on this machine's CPU; the scenario library's
-   default scenes (textured ground, hazy horizon, no structures) flicker little without it (0.1–0.3 % of edge
-   pixels over T, 0.00 % with MSAA). So the default is the PSF alone, for speed, and ``multisample: true`` is the
+   A wider PSF lowers the size of each jump but not the share of edge pixels whose jump crosses T (a 1-px step of
+   an edge of contrast C changes a pixel by C · erf(0.5 / (σ√2)): 0.59 C at σ 0.6, 0.38 C at σ 1.0, still above
+   35 DN for the scene's ~200 DN edges; only σ ≈ 2.3 px, far blurrier than a real camera, would get below it), so
+   no PSF inside the issue's 0.5–1 px stops the shimmer. 4× MSAA (``CameraConfig.multisample``: MSAA's rotated
+   sample grid gives 5 coverage levels on near-axis edges, a 2×2 ordered grid only 3) plus the PSF is the only
+   setting that stops it, and the cheapest of the anti-aliasing ones, but on llvmpipe it costs ~2.2× the frame
+   (per-sample depth and colour work plus a 2.7 ms resolve; the sample count cannot be lowered below 4 there)
+   and does not fit 60 frames/s at 640×480 on one core. Coverage-based alternatives measured on the way were no
+   cheaper: one extra full-frame flat-colour id pass costs 3.4 ms here, so the 4 jittered passes a rooks pattern
+   needs would cost more than MSAA's extra. The scenario library's default scenes (textured ground, hazy
+   horizon, no structures) flicker little without MSAA (0.1–0.3 % of edge pixels over the old 25 DN threshold,
+   0.00 % with MSAA). So the default stays the PSF σ 0.6 alone, for speed, and ``multisample: true`` is the
    setting to use wherever edges matter (structures, false-alarm studies). ``supersample`` = N > 1 renders at
    (N·H, N·W) and averages each N×N block (``cv2.resize(..., INTER_AREA)``, the exact box filter); it is kept for
    completeness and for a GPU, where its cost does not matter.
@@ -50,10 +61,16 @@ Pipeline, in this order, for an (H, W, 3) RGB frame (``CameraModelConfig`` field
 Gray = luma of the final RGB (``cv2.cvtColor(rgb, COLOR_RGB2GRAY)``: 0.299 R + 0.587 G + 0.114 B), done by the caller.
 
 Random numbers: per frame one 63-bit seed is drawn from the camera's ``numpy.random.Generator``; the noise of that
-frame comes from a xorshift64* stream started at that seed, each 64-bit word giving four 14-bit indices into an
-inverse-CDF table of the standard normal (2^14 levels, truncated at ±3.8σ, rescaled to unit variance). This is
-several times faster than ``Generator.standard_normal`` (which alone takes ~9 ms per 640×480×3 frame here) and
-bit-identical for the same seed. Same seed + same input ⇒ same output.
+frame comes from a counter-based stream keyed by that seed: 64-bit word j of the frame is the splitmix64 finaliser of
+``seed + (j + 1) · 0x9E3779B97F4A7C15``, and each word gives four 14-bit indices (one per 16-bit quarter) into an
+inverse-CDF table of the standard normal (2^14 levels, truncated at ±3.8σ, rescaled to unit variance). Every frame
+and every value gets fresh deviates, no noise bank is reused: frame seeds s1, s2 give overlapping word sequences
+only if (s2 - s1) times the inverse of that odd constant mod 2^64 is within one frame's word count (230 400 at
+640×480) of 0, probability
+~2^-45 per pair of frames. Being counter-based, the words of a row are
+computed in one vectorised loop instead of a serial xorshift chain: the noise kernel takes ~1.0 ms per
+640×480×3 frame here instead of ~1.55 ms (the old xorshift64* stream), and ``Generator.standard_normal`` alone
+would take ~9 ms. Bit-identical for the same seed: same seed + same input ⇒ same output.
 
 Speed: everything after the render is one pass of OpenCV (resize, blur) plus one numba kernel (noise, gain,
 quantisation and the GL bottom-up row flip, fused), all single-threaded, on reused buffers.
@@ -70,7 +87,7 @@ import numpy as np
 
 from scenarios.schema import CameraModelConfig
 
-#: Bits per normal deviate drawn from one xorshift64* word (four deviates per word).
+#: Bits per normal deviate (an index into the inverse-CDF table; four deviates per 64-bit random word).
 NORMAL_TABLE_BITS = 14
 #: Motion-blur lines shorter than this (pixels) are not applied: below the PSF, invisible.
 MIN_MOTION_BLUR_PX = 0.25
@@ -85,52 +102,46 @@ def _normal_table(bits: int = NORMAL_TABLE_BITS) -> np.ndarray:
     return table.astype(np.float32)
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
-def _quantise(v):  # pragma: no cover - numba
-    if v <= 0.0:
-        return np.uint8(0)
-    if v >= 255.0:
-        return np.uint8(255)
-    return np.uint8(v + 0.5)
+#: splitmix64 constants (Steele, Lea & Flood 2014; the finaliser of Java's SplittableRandom).
+_GOLDEN_GAMMA = np.uint64(0x9E3779B97F4A7C15)
+_MIX1 = np.uint64(0xBF58476D1CE4E5B9)
+_MIX2 = np.uint64(0x94D049BB133111EB)
 
 
 @numba.njit(cache=True, nogil=True)
-def _sensor_kernel(src, flip_rows, mean_lut, sigma_lut, normal_table, seed, out):  # pragma: no cover - numba
+def _sensor_kernel(src, flip_rows, mean_lut, sigma_lut, normal_table, seed, out, words):  # pragma: no cover - numba
     """out[y, x, c] = clip(round(mean_lut[s] + sigma_lut[s] * n), 0, 255) with s = src[y', x, c].
 
-    src, out: (H, W, 3) uint8, C-contiguous; y' = H-1-y when flip_rows (GL images are bottom-up). n: four 14-bit
-    indices into ``normal_table`` per xorshift64* word.
+    src, out: (H, W, 3) uint8, C-contiguous; y' = H-1-y when flip_rows (GL images are bottom-up). words: uint64
+    scratch of ceil(3W / 4) words. n: the normal deviate ``normal_table[i & (2**14 - 1)]`` for the i-th 16-bit
+    quarter of the frame's random words; word j (counted over the whole frame, row-major) is the splitmix64
+    finaliser of ``seed + (j + 1) * golden_gamma``: counter-based, so the words of a row are computed in one
+    vectorised loop (no serial state), and branch-free clipping keeps the per-value loop short.
     """
     h = src.shape[0]
     n_row = src.shape[1] * src.shape[2]
     src2 = src.reshape(h, n_row)
     out2 = out.reshape(h, n_row)
-    state = np.uint64(seed) | np.uint64(1)  # xorshift state must be non-zero
-    mult = np.uint64(0x2545F4914F6CDD1D)
-    mask = np.uint64((1 << 14) - 1)
-    s12, s25, s27 = np.uint64(12), np.uint64(25), np.uint64(27)
-    s14, s28, s42 = np.uint64(14), np.uint64(28), np.uint64(42)
-    n_quads = n_row // 4
+    n_words = words.shape[0]
+    quarters = words.view(np.uint16)  # little-endian: quarter 4j + k = bits 16k..16k+15 of word j
+    key = np.uint64(seed)
+    s30, s27, s31 = np.uint64(30), np.uint64(27), np.uint64(31)
+    mask = np.uint16((1 << NORMAL_TABLE_BITS) - 1)
+    lo, hi, half = np.float32(0.0), np.float32(255.0), np.float32(0.5)
     for y in range(h):
+        first = np.uint64(y * n_words + 1)
+        for j in range(n_words):
+            z = key + (first + np.uint64(j)) * _GOLDEN_GAMMA
+            z = (z ^ (z >> s30)) * _MIX1
+            z = (z ^ (z >> s27)) * _MIX2
+            words[j] = z ^ (z >> s31)
         row_in = src2[h - 1 - y] if flip_rows else src2[y]
         row_out = out2[y]
-        for q in range(n_quads + 1):
-            state ^= state >> s12
-            state ^= state << s25
-            state ^= state >> s27
-            word = state * mult
-            i = 4 * q
-            if q < n_quads:
-                a, b, c, d = row_in[i], row_in[i + 1], row_in[i + 2], row_in[i + 3]
-                row_out[i] = _quantise(mean_lut[a] + sigma_lut[a] * normal_table[word & mask])
-                row_out[i + 1] = _quantise(mean_lut[b] + sigma_lut[b] * normal_table[(word >> s14) & mask])
-                row_out[i + 2] = _quantise(mean_lut[c] + sigma_lut[c] * normal_table[(word >> s28) & mask])
-                row_out[i + 3] = _quantise(mean_lut[d] + sigma_lut[d] * normal_table[(word >> s42) & mask])
-            else:  # the last 0..3 values of the row
-                for j in range(i, n_row):
-                    a = row_in[j]
-                    row_out[j] = _quantise(mean_lut[a] + sigma_lut[a] * normal_table[word & mask])
-                    word = word >> s14
+        for i in range(n_row):
+            a = row_in[i]
+            v = mean_lut[a] + sigma_lut[a] * normal_table[quarters[i] & mask]
+            # clip, then round half up: the same as clip(round(v)) for v in [0, 255]
+            row_out[i] = np.uint8(np.int32(min(max(v, lo), hi) + half))
 
 
 @numba.njit(cache=True, nogil=True)
@@ -205,6 +216,7 @@ class CameraModel:
         self._small = np.empty(shape, np.uint8)
         self._blurred = np.empty(shape, np.uint8)
         self._blurred2 = np.empty(shape, np.uint8)
+        self._words = np.empty(-(-3 * self.width_px // 4), np.uint64)  # random words of one row
 
     @property
     def render_size_px(self) -> tuple[int, int]:
@@ -252,7 +264,7 @@ class CameraModel:
         if self.noise_free:
             _flip_copy_kernel(img, flip_rows, out)
         else:
-            _sensor_kernel(img, flip_rows, self.mean_lut, self.sigma_lut, self._normal_table, seed, out)
+            _sensor_kernel(img, flip_rows, self.mean_lut, self.sigma_lut, self._normal_table, seed, out, self._words)
         return out
 
     def noise_std_dn(self, signal_dn: float) -> float:

@@ -190,7 +190,9 @@ class OffscreenRenderer:
     ``multisample`` turns the offscreen buffer's 4× MSAA on (``model.vis.quality.offsamples``); ``shadows``
     keeps shadow maps (``model.vis.quality.shadowsize``, 4096 if the model has 0). Both are read when the
     ``MjrContext`` is created, so this writes them into ``model.vis`` first: the camera owns those settings.
-    Close with :meth:`close` (idempotent) or use as a context manager.
+    ``min_focal_px``: the smallest focal length (pixels per radian) any camera will render with through it; where
+    that magnifies a skybox everywhere, the skybox is sampled without mipmaps (same pixels, faster; see
+    :meth:`_skybox_without_mipmaps`). Close with :meth:`close` (idempotent) or use as a context manager.
     """
 
     def __init__(
@@ -202,6 +204,7 @@ class OffscreenRenderer:
         multisample: bool = False,
         shadows: bool = False,
         max_geom: int = 10000,
+        min_focal_px: float | None = None,
     ) -> None:
         if width_px < 1 or height_px < 1:
             raise ValueError(f"OffscreenRenderer: expected a positive image size, found {width_px}x{height_px}")
@@ -233,8 +236,45 @@ class OffscreenRenderer:
                 f"{type(exc).__name__}: {exc}. {_FIX}"
             ) from exc
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._con)
+        #: Model texture ids of the skyboxes whose minification filter was set to GL_LINEAR (see below).
+        self.skybox_linear: tuple[int, ...] = ()
+        if min_focal_px is not None:
+            self.skybox_linear = self._skybox_without_mipmaps(float(min_focal_px))
         self._camera = mujoco.MjvCamera()
         self._camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
+
+    def _skybox_without_mipmaps(self, min_focal_px: float) -> tuple[int, ...]:
+        """Sample each skybox that is magnified everywhere at ``min_focal_px`` without mipmaps; return their ids.
+
+        MuJoCo gives every texture trilinear filtering (``GL_LINEAR_MIPMAP_LINEAR``). A skybox face of F texels
+        spans [-1, 1] on its cube plane, so one texel subtends at least (2 / F) / 3 rad (at the face corners,
+        radially); one pixel of a pinhole camera of focal length f subtends at most 1 / f rad (at the principal
+        point). With f >= 1.5 F every pixel is smaller than every texel, the texture is magnified (mip level 0,
+        the ``GL_LINEAR`` magnification filter) wherever it is drawn, and a ``GL_LINEAR`` minification filter
+        gives the same pixels while llvmpipe skips the per-pixel level-of-detail work of a mipmapped cube map:
+        1.6 ms less per 640×480 frame on one core (tests/test_render_speed.py checks the pixels are identical).
+        Best effort: any failure leaves MuJoCo's filter (slower, same image).
+        """
+        ids = [
+            i for i in range(self.model.ntex)
+            if int(self.model.tex_type[i]) == mujoco.mjtTexture.mjTEXTURE_SKYBOX
+            and min_focal_px >= 1.5 * int(self.model.tex_width[i])
+        ]  # fmt: skip
+        if not ids:
+            return ()
+        try:
+            from OpenGL import (
+                GL,  # PyOpenGL: a dependency of mujoco, already loaded by its EGL/OSMesa backends
+            )
+
+            self._gl.make_current()
+            for i in ids:
+                GL.glBindTexture(GL.GL_TEXTURE_CUBE_MAP, int(self._con.texture[i]))
+                GL.glTexParameteri(GL.GL_TEXTURE_CUBE_MAP, GL.GL_TEXTURE_MIN_FILTER, GL.GL_LINEAR)
+            GL.glBindTexture(GL.GL_TEXTURE_CUBE_MAP, 0)
+        except Exception:  # noqa: BLE001 - an optimisation only; MuJoCo's own filter stays
+            return ()
+        return tuple(ids)
 
     @property
     def closed(self) -> bool:

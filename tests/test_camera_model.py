@@ -142,7 +142,7 @@ def shimmer_metrics(camera: CameraConfig, *, steps: int = SHIMMER_STEPS) -> dict
     Each frame is compared with the previous one warped by the exact rotation homography K R_cur^T R_prev K^-1
     (cubic interpolation), i.e. after compensating the known motion. At edge pixels (Sobel magnitude > 200 DN,
     border excluded) it returns the 99th percentile of |difference| (DN) and the fraction of edge pixels whose
-    difference exceeds the detector's foreground threshold (DetectorParams t, 25 DN): pixels a motion-compensated
+    difference exceeds the detector's foreground threshold (GmmParams().t, 35 DN): pixels a motion-compensated
     background subtractor would report as moving. Noise-free camera model, so only rendering differences remain.
     """
     from sim.camera import EgoCamera
