@@ -17,7 +17,6 @@ import numpy as np
 
 from detector.base import make_detector
 from detector.evaluation import SyntheticConfig, synthetic_sequence
-from detector.params import GmmParams
 
 SIZES = ((640, 480), (1280, 720))
 TIMED = ("sw", "sw-carry", "mog2")
@@ -44,11 +43,14 @@ def _time_mog2_apply(frames) -> float:
 
 
 def model_bytes_per_px() -> dict[str, int]:
-    """Model state per pixel. sw / sw-carry / gmm: w, m, s² per Gaussian, float32 (the double buffer doubles it
-    while a frame is processed). mog2: OpenCV's gray layout, 5 Gaussians × (weight, mean, variance) float32 plus
-    one byte of mode count (its defaults)."""
-    k = GmmParams().k
-    return {"sw": 3 * k * 4, "sw-carry": 3 * k * 4, "gmm": 3 * k * 4, "mog2": 5 * 3 * 4 + 1}
+    """Model state per pixel (each detector's ``model_bytes_per_px``). sw / gmm: w, m, s² per Gaussian, float32;
+    sw-carry also its two float32 remainders (the double buffer doubles it while a frame is processed). mog2:
+    OpenCV's gray layout, 5 Gaussians × (weight, mean, variance) float32 plus one byte of mode count (its
+    defaults)."""
+    from detector.gmm import make_plain_gmm, make_sw, make_sw_carry
+
+    return {"sw": make_sw().model_bytes_per_px, "sw-carry": make_sw_carry().model_bytes_per_px,
+            "gmm": make_plain_gmm().model_bytes_per_px, "mog2": 5 * 3 * 4 + 1}
 
 
 def run_benchmarks(quick: bool = False) -> dict:

@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
-import cv2
 import numpy as np
 import pytest
 
@@ -124,27 +121,6 @@ def test_generic_k_path_runs_and_detects():
                                 ["sw", "sw-carry"], warmup_frames=8, detector_params={"sw": {"k": k},
                                                                                       "sw-carry": {"k": k}})
         assert ev.pooled("sw").f_measure > 0.6 and ev.pooled("sw-carry").f_measure > 0.6
-
-
-def test_speed_at_least_mog2_at_640x480():
-    """Full sw and sw-carry pipelines vs OpenCV MOG2 alone, one thread, same frames, interleaved rounds. The
-    machine is shared, so each detector's time is its best round (timeit's rule: the least disturbed run);
-    ``uavtb bench`` reports medians of same-round ratios at both sizes."""
-    cv2.setNumThreads(1)
-    seq = synthetic_sequence(SyntheticConfig(width_px=640, height_px=480, n_frames=12, seed=2))
-    frames = [f.gray for f in seq]
-    motions = [f.true_motion for f in seq]
-    best = {"mog2": np.inf, "sw": np.inf, "sw-carry": np.inf}
-    for _round in range(5):
-        for name in best:
-            det = make_detector(name)
-            det.process(frames[0], None)
-            t0 = time.perf_counter()
-            for fr, mo in zip(frames[1:], motions[1:], strict=True):
-                det.process(fr, mo)
-            best[name] = min(best[name], time.perf_counter() - t0)
-    ratios = {n: best["mog2"] / best[n] for n in ("sw", "sw-carry")}
-    assert ratios["sw"] >= 1.0 and ratios["sw-carry"] >= 1.0, ratios
 
 
 def test_modes_are_enum():

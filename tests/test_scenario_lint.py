@@ -35,7 +35,9 @@ def test_library_scenario_compiles_and_steps_cleanly(name):
     assert np.all(np.isfinite(ego.position_m)) and ego.position_m[2] > 5.0
     assert np.linalg.norm(ego.position_m - nominal_m) < 5.0, (ego.position_m, nominal_m)
     imu = [s for st in steps for s in st.imu]
-    assert len(imu) == pytest.approx(LINT_SECONDS * sc.ego.imu.rate_hz + 1, abs=2)
+    # the flight's samples plus the pre-flight readings at rest (ego.imu.preflight_s) that come with frame 0
+    n_pre = round(sc.ego.imu.preflight_s * sc.ego.imu.rate_hz)
+    assert len(imu) == pytest.approx(LINT_SECONDS * sc.ego.imu.rate_hz + 1 + n_pre, abs=2)
     assert all(np.all(np.isfinite(s.gyro_radps)) and np.all(np.isfinite(s.accel_mps2)) for s in imu)
 
 

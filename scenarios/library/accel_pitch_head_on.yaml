@@ -51,3 +51,5 @@ intruders:
       encounter: {kind: head_on, speed_mps: 4.0, t_cpa_s: 9.0, miss_distance_m: 4.0, vertical_offset_m: 5.0}
 world:
   clouds: false  # clear sky: see README "Scenarios" (clouds under ego rotation and a single image shift)
+  # light turbulence (README "Scenarios"): the attitude jitter of a real small quadrotor, 2-3 deg/s RMS
+  wind: {gust_std_mps: 0.8, torque_std_nm: 0.01}

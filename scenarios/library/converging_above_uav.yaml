@@ -20,3 +20,5 @@ intruders:
                   angle_deg: 135.0}
 world:
   clouds: false  # clear sky: see README "Scenarios" (clouds under ego rotation and a single image shift)
+  # light turbulence (README "Scenarios"): the attitude jitter of a real small quadrotor, 2-3 deg/s RMS
+  wind: {gust_std_mps: 0.8, torque_std_nm: 0.01}
