@@ -339,9 +339,10 @@ def _field_row(hm, off_x, off_y, off_x2, off_y2, r, src):
     The background now at (c, r) was at q = H·(c, r, 1) in the previous frame. Cell (sr, sc) of the previous model
     describes the previous frame's point (sc + off_x, sr + off_y); the offset field is smooth (uniform under a
     translation), so it is read at the cell nearest q, and sc = floor(q_x - off_x + 0.5) (round half up, as the
-    global carry). The new offset is that cell's point minus q (a small rotation's homography is locally a
-    translation, so this is also its offset from (c, r) in the current frame). Computed row by row ahead of the
-    update: fused into the update loop, the dependent loads (q → offset → model) cost a third more time.
+    global carry). The new offset is the described point minus q with that neighbour's offset, so it stays in
+    [-0.5, 0.5) (a small rotation's homography is locally a translation, so this is also its offset from (c, r) in
+    the current frame). Computed row by row ahead of the update: fused into the update loop, the dependent loads
+    (q → offset → model) cost about 40 % more time (11.2 against 8.1 ms at 640×480).
     """
     h, wd = off_x.shape
     x0 = hm[0, 1] * r + hm[0, 2]  # q = H·(c, r, 1) = (x0 + h00 c, y0 + h10 c) / (z0 + h20 c)

@@ -147,8 +147,6 @@ class ModifiedGmmDetector:
         k3 = p.k == 3  # the register-specialised kernels (same semantics) for the paper's K = 3
         step_integer = _kernels.step_integer3 if k3 else _kernels.step_integer
         step_interp = _kernels.step_interp_rows
-        # the sampling offset p = -d: the new model's (u, v) is the old model's (u - dx, v - dy)
-        px, py = -float(motion.dx_px), -float(motion.dy_px)
         if self.mode is CompensationMode.NONE:
             step_integer(self._w, self._m, self._v, self._w2, self._m2, self._v2, gray, self._bw,
                                   0, 0, *args)
@@ -159,8 +157,9 @@ class ModifiedGmmDetector:
             self._off_x, self._off_x2 = self._off_x2, self._off_x
             self._off_y, self._off_y2 = self._off_y2, self._off_y
         else:
-            ix, fx = split_offset(px)
-            iy, fy = split_offset(py)
+            # the sampling offset p = -d: the new model's (u, v) is the old model's (u - dx, v - dy)
+            ix, fx = split_offset(-float(motion.dx_px))
+            iy, fy = split_offset(-float(motion.dy_px))
             step_interp(self._w, self._m, self._v, self._w2, self._m2, self._v2, gray, self._bw,
                                  ix, iy, fx, fy, *args)
         self._w, self._w2 = self._w2, self._w
