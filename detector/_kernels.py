@@ -18,6 +18,7 @@ from numba import njit
 
 _ROUND_INT = 1 << 20  # sw-carry's round half up of a pixel coordinate q in (-2^20, 2^20): int(q + 0.5 + 2^20) - 2^20
 _ROUND_BIAS = _ROUND_INT + 0.5
+_Q_LIMIT_PX = float(1 << 19)  # |q| beyond this (far outside any frame) counts as uncovered
 _TINY_WEIGHT = 1e-12  # α_k = α_w / max(w_k, tiny): a Gaussian of weight 0 learns at rate 1 (docs/algorithm.md)
 
 
@@ -330,40 +331,62 @@ def step_integer3(w, m, v, w2, m2, v2, frame, bw, n_x, n_y, alpha_w, d2, t, w0, 
             bw[r, c] = 1 if abs(x - b) > t else 0
 
 
-@njit(cache=True, nogil=True)
-def _field_row(hm, off_x, off_y, off_x2, off_y2, r, src):
-    """sw-carry's per-pixel sources for output row ``r`` (docs/algorithm.md, "sw-carry"): ``src`` (W,) int64 gets
+@njit(cache=True, nogil=True, error_model="numpy")
+def _field_row(hm, off_x, off_y, off_x2, off_y2, r, src, qx, qy):
+    """sw-carry's per-pixel sources for output row ``r`` (docs/algorithm.md, "sw-carry"): ``src`` (W,) int32 gets
     the flat index sr * W + sc of the previous model's cell for each column (-1: uncovered, fill), and the row's new
-    offsets go to (off_x2, off_y2).
+    offsets go to (off_x2, off_y2) (H, W) float32. (qx, qy): (W,) float64 scratch rows.
 
     The background now at (c, r) was at q = H·(c, r, 1) in the previous frame. Cell (sr, sc) of the previous model
     describes the previous frame's point (sc + off_x, sr + off_y); the offset field is smooth (uniform under a
     translation), so it is read at the cell nearest q, and sc = floor(q_x - off_x + 0.5) (round half up, as the
     global carry). The new offset is the described point minus q with that neighbour's offset, so it stays in
-    [-0.5, 0.5) (a small rotation's homography is locally a translation, so this is also its offset from (c, r) in
-    the current frame). Computed row by row ahead of the update: fused into the update loop, the dependent loads
-    (q → offset → model) cost about 40 % more time (11.2 against 8.1 ms at 640×480).
+    (-0.5, 0.5] (a small rotation's homography is locally a translation, so this is also its offset from (c, r) in
+    the current frame).
+
+    Two passes over the row, with 32-bit indices and no branches on the data: q and the cell nearest it, then the
+    gathers. This form took 1.5 ms at 640×480 where one fused scalar loop took 3.5 ms (same results, bit for bit);
+    computed row by row ahead of the update because fused into the update loop the dependent loads (q → offset →
+    model) cost about 40 % more time.
     """
     h, wd = off_x.shape
     x0 = hm[0, 1] * r + hm[0, 2]  # q = H·(c, r, 1) = (x0 + h00 c, y0 + h10 c) / (z0 + h20 c)
     y0 = hm[1, 1] * r + hm[1, 2]
     z0 = hm[2, 1] * r + hm[2, 2]
+    h00, h10, h20 = hm[0, 0], hm[1, 0], hm[2, 0]
+    hmax, wmax, wd32 = np.int32(h - 1), np.int32(wd - 1), np.int32(wd)
     for c in range(wd):
-        iz = 1.0 / (z0 + hm[2, 0] * c)
-        qx = (x0 + hm[0, 0] * c) * iz
-        qy = (y0 + hm[1, 0] * c) * iz
+        cf = np.float64(c)
+        z = z0 + h20 * cf
+        iz = 1.0 / z
+        x = (x0 + h00 * cf) * iz
+        y = (y0 + h10 * cf) * iz
+        # a point behind the previous camera, or one mapped absurdly far, has no source (uncovered): this also
+        # keeps every value below in the range of the integer conversions
+        far = not ((z > 0.0) & (abs(x) < _Q_LIMIT_PX) & (abs(y) < _Q_LIMIT_PX))
+        x = -_Q_LIMIT_PX if far else x
+        y = -_Q_LIMIT_PX if far else y
+        qx[c] = x
+        qy[c] = y
         # floor(z + 0.5) as the truncation of a positive number: a libm floor per value cost more than the rest
-        nr = int(qy + _ROUND_BIAS) - _ROUND_INT
-        nc = int(qx + _ROUND_BIAS) - _ROUND_INT
-        nr = 0 if nr < 0 else (h - 1 if nr >= h else nr)
-        nc = 0 if nc < 0 else (wd - 1 if nc >= wd else nc)
-        ox = np.float64(off_x[nr, nc])
-        oy = np.float64(off_y[nr, nc])
-        sc = int(qx - ox + _ROUND_BIAS) - _ROUND_INT
-        sr = int(qy - oy + _ROUND_BIAS) - _ROUND_INT
-        off_x2[r, c] = sc + ox - qx
-        off_y2[r, c] = sr + oy - qy
-        src[c] = sr * wd + sc if (0 <= sr < h and 0 <= sc < wd) else -1
+        nr = np.int32(y + _ROUND_BIAS) - np.int32(_ROUND_INT)
+        nc = np.int32(x + _ROUND_BIAS) - np.int32(_ROUND_INT)
+        nr = max(np.int32(0), min(hmax, nr))
+        nc = max(np.int32(0), min(wmax, nc))
+        src[c] = nr * wd32 + nc  # the cell nearest q, for the pass below
+    oxf, oyf, ox2f, oy2f = off_x.ravel(), off_y.ravel(), off_x2.ravel(), off_y2.ravel()
+    base = r * wd
+    for c in range(wd):
+        n = np.uint32(src[c])
+        ox = np.float64(oxf[n])
+        oy = np.float64(oyf[n])
+        x, y = qx[c], qy[c]
+        sc = np.int32(x - ox + _ROUND_BIAS) - np.int32(_ROUND_INT)
+        sr = np.int32(y - oy + _ROUND_BIAS) - np.int32(_ROUND_INT)
+        ox2f[base + c] = sc + ox - x
+        oy2f[base + c] = sr + oy - y
+        covered = (np.uint32(sr) < np.uint32(h)) & (np.uint32(sc) < np.uint32(wd))
+        src[c] = sr * wd32 + sc if covered else np.int32(-1)
 
 
 @njit(cache=True, nogil=True)
@@ -375,10 +398,10 @@ def step_field(w, m, v, w2, m2, v2, off_x, off_y, off_x2, off_y2, frame, bw, hm,
     off_x2, off_y2). An uncovered cell gets the fill (w0, X(min(c+1, W-1), min(r+1, H-1)), s0²), as
     ``step_integer``, and the neighbouring offset, so a pure translation gives exactly the global carry's shifts."""
     h, wd, k_n = w.shape
-    src = np.empty(wd, np.int64)
+    src, qx, qy = np.empty(wd, np.int32), np.empty(wd), np.empty(wd)
     wf, mf, vf = w.reshape(-1, k_n), m.reshape(-1, k_n), v.reshape(-1, k_n)
     for r in range(h):
-        _field_row(hm, off_x, off_y, off_x2, off_y2, r, src)
+        _field_row(hm, off_x, off_y, off_x2, off_y2, r, src, qx, qy)
         fr = r + 1 if r + 1 < h else h - 1
         for c in range(wd):
             x = np.float64(frame[r, c])
@@ -403,10 +426,10 @@ def step_field3(w, m, v, w2, m2, v2, off_x, off_y, off_x2, off_y2, frame, bw, hm
                 min_var):
     """``step_field`` for K = 3 (same arguments and semantics)."""
     h, wd, _ = w.shape
-    src = np.empty(wd, np.int64)
+    src, qx, qy = np.empty(wd, np.int32), np.empty(wd), np.empty(wd)
     wf, mf, vf = w.reshape(-1, 3), m.reshape(-1, 3), v.reshape(-1, 3)
     for r in range(h):
-        _field_row(hm, off_x, off_y, off_x2, off_y2, r, src)
+        _field_row(hm, off_x, off_y, off_x2, off_y2, r, src, qx, qy)
         fr = r + 1 if r + 1 < h else h - 1
         for c in range(wd):
             x = np.float64(frame[r, c])

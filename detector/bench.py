@@ -6,6 +6,11 @@ on the same frames (a synthetic textured background moved by smooth sub-pixel mo
 at 640×480 and 1280×720. Each round times every detector once on all frames in turn; the reported figures are
 medians over rounds, and the ratios are medians of the same-round ratios (the machine is shared: rounds differ
 more than detectors within a round).
+
+Two sequences: ``shift`` (the image translates: the paper's model of ego-motion, and the headline
+``detector_fps``) and ``rotate`` (the camera yaws and pitches by the same shifts and rolls 0.3° per frame, as the
+library's quadrotor does; ``detector_fps_rotating``). On ``rotate`` sw-carry resamples along the homography and sw,
+which only shifts, leaves false foreground at the image's edges for the post-processing to chew on.
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ from detector.evaluation import SyntheticConfig, synthetic_sequence
 
 SIZES = ((640, 480), (1280, 720))
 TIMED = ("sw", "sw-carry", "mog2")
+SEQUENCES = (("shift", 0.0), ("rotate", 0.3))  # (name, roll °/frame)
 
 
 def _time_detector(name: str, frames, motions) -> float:
@@ -53,46 +59,57 @@ def model_bytes_per_px() -> dict[str, int]:
             "gmm": make_plain_gmm().model_bytes_per_px, "mog2": 5 * 3 * 4 + 1}
 
 
+def _measure(n_frames: int, rounds: int, roll_deg_per_frame: float) -> tuple[dict, dict]:
+    """fps[name][size] and ratios[name][size] (vs MOG2, same-round) on one synthetic sequence at each size."""
+    fps: dict[str, dict[str, float]] = {n: {} for n in TIMED}
+    ratios: dict[str, dict[str, float]] = {n: {} for n in TIMED if n != "mog2"}
+    for w, h in SIZES:
+        key = f"{w}x{h}"
+        seq = synthetic_sequence(SyntheticConfig(width_px=w, height_px=h, n_frames=n_frames, seed=11,
+                                                 roll_deg_per_frame=roll_deg_per_frame))
+        frames = [f.gray for f in seq]
+        motions = [f.true_motion for f in seq]
+        runs: dict[str, list[float]] = {n: [] for n in TIMED}
+        for _ in range(rounds):
+            runs["mog2"].append(_time_mog2_apply(frames))
+            runs["sw"].append(_time_detector("sw", frames, motions))
+            runs["sw-carry"].append(_time_detector("sw-carry", frames, motions))
+        for n in TIMED:
+            fps[n][key] = float(np.median(runs[n]))
+        for n in ratios:
+            ratios[n][key] = float(np.median(np.array(runs[n]) / np.array(runs["mog2"])))
+    return fps, ratios
+
+
 def run_benchmarks(quick: bool = False) -> dict:
-    """``{"json": {"detector_fps": {...}, "detector_fps_ratio_vs_mog2": {...}, "model_bytes_per_px": {...}},
-    "table": markdown}``."""
+    """``{"json": {"detector_fps": {...}, "detector_fps_ratio_vs_mog2": {...}, "detector_fps_rotating": {...},
+    "detector_fps_rotating_ratio_vs_mog2": {...}, "model_bytes_per_px": {...}}, "table": markdown}``."""
     prev_threads = cv2.getNumThreads()
     cv2.setNumThreads(1)
     try:
         n_frames, rounds = (12, 3) if quick else (40, 5)
-        fps: dict[str, dict[str, float]] = {n: {} for n in TIMED}
-        ratios: dict[str, dict[str, float]] = {n: {} for n in TIMED if n != "mog2"}
-        for w, h in SIZES:
-            key = f"{w}x{h}"
-            seq = synthetic_sequence(SyntheticConfig(width_px=w, height_px=h, n_frames=n_frames, seed=11))
-            frames = [f.gray for f in seq]
-            motions = [f.true_motion for f in seq]
-            runs: dict[str, list[float]] = {n: [] for n in TIMED}
-            for _ in range(rounds):
-                runs["mog2"].append(_time_mog2_apply(frames))
-                runs["sw"].append(_time_detector("sw", frames, motions))
-                runs["sw-carry"].append(_time_detector("sw-carry", frames, motions))
-            for n in TIMED:
-                fps[n][key] = float(np.median(runs[n]))
-            for n in ratios:
-                ratios[n][key] = float(np.median(np.array(runs[n]) / np.array(runs["mog2"])))
+        measured = {name: _measure(n_frames, rounds, roll) for name, roll in SEQUENCES}
     finally:
         cv2.setNumThreads(prev_threads)
     bpp = model_bytes_per_px()
-    lines = ["| detector | " + " | ".join(f"{w}×{h} frames/s (× MOG2)" for w, h in SIZES) + " | model bytes/px |",
-             "|---|" + "---|" * len(SIZES) + "---|"]
-    for n in TIMED:
-        cells = []
-        for w, h in SIZES:
-            key = f"{w}x{h}"
-            r = ratios.get(n, {}).get(key, 1.0)
-            cells.append(f"{fps[n][key]:.1f} (×{r:.2f})")
-        label = "mog2 (OpenCV apply() alone)" if n == "mog2" else f"{n} (full pipeline)"
-        lines.append(f"| {label} | " + " | ".join(cells) + f" | {bpp[n]} |")
-    table = ("Detectors, single thread, same synthetic frames; medians of "
+    lines = ["| sequence | detector | " + " | ".join(f"{w}×{h} frames/s (× MOG2)" for w, h in SIZES)
+             + " | model bytes/px |", "|---|---|" + "---|" * len(SIZES) + "---|"]
+    for seq_name, (fps, ratios) in measured.items():
+        for n in TIMED:
+            cells = []
+            for w, h in SIZES:
+                key = f"{w}x{h}"
+                r = ratios.get(n, {}).get(key, 1.0)
+                cells.append(f"{fps[n][key]:.1f} (×{r:.2f})")
+            label = "mog2 (OpenCV apply() alone)" if n == "mog2" else f"{n} (full pipeline)"
+            lines.append(f"| {seq_name} | {label} | " + " | ".join(cells) + f" | {bpp[n]} |")
+    table = ("Detectors, single thread, same synthetic frames per sequence (shift: the image translates; rotate: "
+             "the camera also rolls 0.3°/frame); medians of "
              f"{rounds} rounds of {n_frames - 1} frames; ratios are medians of same-round ratios.\n\n"
              + "\n".join(lines) + "\n")
-    return {"json": {"detector_fps": fps, "detector_fps_ratio_vs_mog2": ratios, "model_bytes_per_px": bpp},
+    (fps, ratios), (fps_rot, ratios_rot) = measured["shift"], measured["rotate"]
+    return {"json": {"detector_fps": fps, "detector_fps_ratio_vs_mog2": ratios, "detector_fps_rotating": fps_rot,
+                     "detector_fps_rotating_ratio_vs_mog2": ratios_rot, "model_bytes_per_px": bpp},
             "table": table}
 
 

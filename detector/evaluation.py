@@ -55,7 +55,8 @@ class SyntheticConfig:
     """A synthetic sequence: ``n_frames`` of ``width_px`` × ``height_px``; background motion per frame
     dx = amp_x·sin(2π t / period) + drift_x (pixels, t in frames; likewise y with a quarter-period phase); 0 for a
     static camera. ``objects`` square intruders of ``object_size_px`` moving ``object_speed_px`` per frame.
-    ``texture_sigma_px``: blur of the noise texture (smaller = sharper background)."""
+    ``texture_sigma_px``: blur of the noise texture (smaller = sharper background). ``roll_deg_per_frame`` != 0: a
+    rotating camera instead of a translated image (``synthetic_sequence``)."""
 
     width_px: int = 320
     height_px: int = 240
@@ -72,6 +73,7 @@ class SyntheticConfig:
     noise_dn: float = 1.5
     first_object_frame: int = 3  # objects enter after the model is initialised (else they leave ghosts)
     seed: int = 0
+    roll_deg_per_frame: float = 0.0
 
 
 def synthetic_sequence(cfg: SyntheticConfig = SyntheticConfig()) -> list[CameraFrame]:
@@ -79,6 +81,11 @@ def synthetic_sequence(cfg: SyntheticConfig = SyntheticConfig()) -> list[CameraF
 
     A background point at texture position X is seen at X + c_t, c_t = Σ d (so the true motion of frame t is d_t,
     docs/algorithm.md's sign); frames are sampled from the texture by bilinear interpolation at the exact offset.
+
+    With ``roll_deg_per_frame`` != 0 the camera rotates instead (70° HFOV, a far textured plane): yaw and pitch by
+    the angles whose shifts at the principal point are about (d_x, d_y), plus that roll about the optical axis per
+    frame; frames are the plane seen through the camera (bilinear), and true_motion is
+    ``FrameMotion.from_rotation`` with its homography, as the simulator's.
     """
     rng = np.random.default_rng(cfg.seed)
     h, w = cfg.height_px, cfg.width_px
@@ -87,7 +94,22 @@ def synthetic_sequence(cfg: SyntheticConfig = SyntheticConfig()) -> list[CameraF
     dy = cfg.amp_y_px * np.sin(2 * np.pi * t / cfg.period_frames + np.pi / 2) + cfg.drift_y_px
     dx[0] = dy[0] = 0.0
     cx, cy = np.cumsum(dx), np.cumsum(dy)
-    margin = int(math.ceil(max(np.abs(cx).max(), np.abs(cy).max()))) + 8
+    intr = CameraIntrinsics.from_hfov(w, h, 70.0)
+    rotations = None
+    if cfg.roll_deg_per_frame:
+        # camera ← reference rotation per frame; a yaw by atan(c_x / f) moves the principal point's scene by c_x
+        rotations = [_rotation_xyz(math.atan2(cy[i], intr.fy_px), math.atan2(-cx[i], intr.fx_px),
+                                   math.radians(cfg.roll_deg_per_frame * i)) for i in range(cfg.n_frames)]
+        # the texture must hold every frame's corners: their directions, projected about the texture's centre
+        corners = np.linalg.inv(intr.matrix()) @ np.array([[0.0, w, 0.0, w], [0.0, 0.0, h, h], [1.0, 1.0, 1.0, 1.0]])
+        over = 0.0
+        for rot in rotations:
+            d = rot @ corners
+            over = max(over, float(np.max(np.abs(intr.fx_px * d[0] / d[2]) - w / 2)),
+                       float(np.max(np.abs(intr.fy_px * d[1] / d[2]) - h / 2)))
+        margin = int(math.ceil(over)) + 8
+    else:
+        margin = int(math.ceil(max(np.abs(cx).max(), np.abs(cy).max()))) + 8
     th, tw = h + 2 * margin, w + 2 * margin
     tex = cv2.GaussianBlur(rng.normal(0.0, 1.0, (th, tw)).astype(np.float32), (0, 0), cfg.texture_sigma_px)
     tex += cv2.GaussianBlur(rng.normal(0.0, 1.0, (th, tw)).astype(np.float32), (0, 0), 4 * cfg.texture_sigma_px) * 2
@@ -98,12 +120,21 @@ def synthetic_sequence(cfg: SyntheticConfig = SyntheticConfig()) -> list[CameraF
         objs.append((rng.uniform(0.2 * w, 0.8 * w), rng.uniform(0.2 * h, 0.8 * h),
                      cfg.object_speed_px * math.cos(ang), cfg.object_speed_px * math.sin(ang),
                      15.0 if i % 2 == 0 else 245.0))
-    intr = CameraIntrinsics.from_hfov(w, h, 70.0)
     frames = []
+    k = intr.matrix()
+    k_tex = np.array([[intr.fx_px, 0.0, tw / 2.0], [0.0, intr.fy_px, th / 2.0], [0.0, 0.0, 1.0]])
     for i in range(cfg.n_frames):
-        # image(u) = tex(u - c_t + margin): warpAffine with the inverse map
-        m = np.float32([[1, 0, margin - cx[i]], [0, 1, margin - cy[i]]])
-        img = cv2.warpAffine(tex, m, (w, h), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP)
+        if rotations is None:
+            # image(u) = tex(u - c_t + margin): warpAffine with the inverse map
+            m = np.float32([[1, 0, margin - cx[i]], [0, 1, margin - cy[i]]])
+            img = cv2.warpAffine(tex, m, (w, h), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP)
+            motion = FrameMotion(float(dx[i]), float(dy[i]))
+        else:
+            # image(u) = tex(K_tex R_t K⁻¹ u): the plane at infinity seen through the rotated camera
+            img = cv2.warpPerspective(tex, k_tex @ rotations[i] @ np.linalg.inv(k), (w, h),
+                                      flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP)
+            motion = (FrameMotion(0.0, 0.0) if i == 0 else
+                      FrameMotion.from_rotation(rotations[i - 1].T @ rotations[i], intr))
         ids = np.zeros((h, w), np.int32)
         gts = []
         for j, (x0, y0, vx, vy, val) in enumerate(objs if i >= cfg.first_object_frame else ()):
@@ -123,8 +154,20 @@ def synthetic_sequence(cfg: SyntheticConfig = SyntheticConfig()) -> list[CameraF
         img = img + rng.normal(0.0, cfg.noise_dn, img.shape)
         gray = np.clip(np.rint(img), 0, 255).astype(np.uint8)
         frames.append(CameraFrame(index=i, t_s=i / 30.0, gray=gray, instance_ids=ids, objects=tuple(gts),
-                                  intrinsics=intr, true_motion=FrameMotion(float(dx[i]), float(dy[i]))))
+                                  intrinsics=intr, true_motion=motion))
     return frames
+
+
+def _rotation_xyz(pitch_rad: float, yaw_rad: float, roll_rad: float) -> np.ndarray:
+    """Reference camera ← camera rotation (OpenCV axes: x right, y down, z forward): roll about z, then pitch about
+    x, then yaw about y. (3, 3) float64."""
+    cr, sr = math.cos(roll_rad), math.sin(roll_rad)
+    cp, sp = math.cos(pitch_rad), math.sin(pitch_rad)
+    cyw, syw = math.cos(yaw_rad), math.sin(yaw_rad)
+    rz = np.array([[cr, -sr, 0.0], [sr, cr, 0.0], [0.0, 0.0, 1.0]])
+    rx = np.array([[1.0, 0.0, 0.0], [0.0, cp, -sp], [0.0, sp, cp]])
+    ry = np.array([[cyw, 0.0, syw], [0.0, 1.0, 0.0], [-syw, 0.0, cyw]])
+    return ry @ rx @ rz
 
 
 # ------------------------------------------------------------------------------------------------- sequences

@@ -264,3 +264,24 @@ def test_sw_carry_follows_a_rotating_camera_per_pixel():
     for img, mo in zip(frames, motions, strict=True):
         fg += int(det.process(img, None if mo is None else FrameMotion(mo.dx_px, mo.dy_px)).mask.sum())
     assert fg > 200, fg
+
+
+@pytest.mark.parametrize("h_bad", [
+    (1.0, 0.0, 1e7, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0),  # every point mapped far outside the previous frame
+    (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, -1.0),  # every point behind the previous camera
+])
+def test_sw_carry_degenerate_homography_uncovers_everything(h_bad):
+    """A homography that is no camera's (finite, so FrameMotion accepts it) leaves every pixel uncovered: the model
+    becomes the fill, X(min(u+1, W-1), min(v+1, H-1)) with weight w0, and the offsets stay finite and bounded."""
+    tex = _texture(5)
+    det = make_sw_carry()
+    det.process(np.clip(np.rint(_view(tex, 0, 0)), 0, 255).astype(np.uint8), None)
+    frame = np.clip(np.rint(_view(tex, 3.0, 1.0)), 0, 255).astype(np.uint8)
+    det.process(frame, FrameMotion(0.0, 0.0, h_bad))
+    _, m, _ = det.model()
+    fill = frame[np.minimum(np.arange(H) + 1, H - 1)][:, np.minimum(np.arange(W) + 1, W - 1)].astype(np.float32)
+    hit = np.isclose(m, fill[..., None], atol=1e-3).any(axis=2)  # the matched Gaussian learned X, the others = fill
+    assert hit.all()
+    off_x, off_y = det.offset_field_px()
+    assert np.isfinite(off_x).all() and np.isfinite(off_y).all()
+    assert np.abs(off_x).max() <= 0.5 and np.abs(off_y).max() <= 0.5

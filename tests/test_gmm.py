@@ -101,6 +101,38 @@ def test_paper_claim_on_synthetic_moving_camera():
     assert f["sw-carry"] >= 0.98 * f["sw"], f
 
 
+def test_rotating_synthetic_sequence_motion_maps_the_frames():
+    """The rotating-camera synthetic sequence (the bench's ``rotate``): each frame's true homography maps it onto
+    the previous frame, cur(p) = prev(H·p), to interpolation error; its (dx, dy) alone does not (the roll)."""
+    import cv2
+
+    frames = synthetic_sequence(SyntheticConfig(n_frames=6, width_px=320, height_px=240, objects=0, noise_dn=0.0,
+                                                roll_deg_per_frame=0.5, seed=3))
+    assert min(int(f.gray.min()) for f in frames) >= 40  # the texture (40..200) covers every corner of every frame
+    for prev, cur in zip(frames[:-1], frames[1:], strict=True):
+        mo = cur.true_motion
+        assert mo.homography_prev_from_cur is not None
+        warped = cv2.warpPerspective(prev.gray.astype(np.float32), mo.homography(), (320, 240),
+                                     flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP)
+        shift_only = cv2.warpPerspective(prev.gray.astype(np.float32), FrameMotion(mo.dx_px, mo.dy_px).homography(),
+                                         (320, 240), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP)
+        inner = (slice(12, -12), slice(12, -12))
+        err = np.abs(warped - cur.gray)[inner].mean()
+        assert err < 1.0, err
+        assert np.abs(shift_only - cur.gray)[inner].mean() > 3 * err
+
+
+def test_sw_carry_on_the_rotating_synthetic_sequence():
+    """On the rotating camera sw-carry (per pixel along the homography) keeps its detections and sw (one shift per
+    frame) loses precision to the roll at the image's edges."""
+    frames = synthetic_sequence(SyntheticConfig(n_frames=40, seed=4, roll_deg_per_frame=0.3))
+    ev = evaluate_sequences([sequence_from_frames("rot", frames, [f.true_motion for f in frames])],
+                            ["sw", "sw-carry"], warmup_frames=10)
+    carry, sw = ev.pooled("sw-carry"), ev.pooled("sw")
+    assert carry.f_measure >= 0.6, carry
+    assert carry.precision > sw.precision, (carry, sw)
+
+
 def test_static_camera_sw_within_ten_percent_of_gmm():
     frames = synthetic_sequence(SyntheticConfig(n_frames=50, amp_x_px=0.0, amp_y_px=0.0, drift_x_px=0.0,
                                                 drift_y_px=0.0, seed=5))
@@ -139,4 +171,9 @@ def test_bench_reports_fps_ratios_and_model_bytes():
     for name in fps:
         assert set(fps[name]) == {"640x480", "1280x720"} and all(v > 0 for v in fps[name].values())
     assert out["json"]["model_bytes_per_px"]["sw"] == 36
+    rot = out["json"]["detector_fps_rotating"]  # the rotating-camera sequence, same detectors and sizes
+    assert set(rot) == set(fps) and all(set(rot[n]) == set(fps[n]) and all(v > 0 for v in rot[n].values())
+                                        for n in rot)
+    assert set(out["json"]["detector_fps_rotating_ratio_vs_mog2"]) == {"sw", "sw-carry"}
+    assert "| rotate |" in out["table"] and "| shift |" in out["table"]
     assert "×MOG2" not in out["table"] and "(×" in out["table"] and "1280×720" in out["table"]
