@@ -344,8 +344,8 @@ def _field_row(hm, off_x, off_y, off_x2, off_y2, r, src, qx, qy):
     (-0.5, 0.5] (a small rotation's homography is locally a translation, so this is also its offset from (c, r) in
     the current frame).
 
-    Two passes over the row, with 32-bit indices and no branches on the data: q and the cell nearest it, then the
-    gathers. This form took 1.5 ms at 640×480 where one fused scalar loop took 3.5 ms (same results, bit for bit);
+    Two passes over the row, with 32-bit indices and selects instead of ifs on the data: q and the cell nearest it,
+    then the gathers. This form took 1.5 ms at 640×480 where one fused scalar loop took 3.5 ms (same results, bit for bit);
     computed row by row ahead of the update because fused into the update loop the dependent loads (q → offset →
     model) cost about 40 % more time.
     """

@@ -95,13 +95,14 @@ def synthetic_sequence(cfg: SyntheticConfig = SyntheticConfig()) -> list[CameraF
     dx[0] = dy[0] = 0.0
     cx, cy = np.cumsum(dx), np.cumsum(dy)
     intr = CameraIntrinsics.from_hfov(w, h, 70.0)
+    k_inv = np.linalg.inv(intr.matrix())
     rotations = None
     if cfg.roll_deg_per_frame:
         # camera ← reference rotation per frame; a yaw by atan(c_x / f) moves the principal point's scene by c_x
         rotations = [_rotation_xyz(math.atan2(cy[i], intr.fy_px), math.atan2(-cx[i], intr.fx_px),
                                    math.radians(cfg.roll_deg_per_frame * i)) for i in range(cfg.n_frames)]
         # the texture must hold every frame's corners: their directions, projected about the texture's centre
-        corners = np.linalg.inv(intr.matrix()) @ np.array([[0.0, w, 0.0, w], [0.0, 0.0, h, h], [1.0, 1.0, 1.0, 1.0]])
+        corners = k_inv @ np.array([[0.0, w, 0.0, w], [0.0, 0.0, h, h], [1.0, 1.0, 1.0, 1.0]])
         over = 0.0
         for rot in rotations:
             d = rot @ corners
@@ -121,7 +122,6 @@ def synthetic_sequence(cfg: SyntheticConfig = SyntheticConfig()) -> list[CameraF
                      cfg.object_speed_px * math.cos(ang), cfg.object_speed_px * math.sin(ang),
                      15.0 if i % 2 == 0 else 245.0))
     frames = []
-    k = intr.matrix()
     k_tex = np.array([[intr.fx_px, 0.0, tw / 2.0], [0.0, intr.fy_px, th / 2.0], [0.0, 0.0, 1.0]])
     for i in range(cfg.n_frames):
         if rotations is None:
@@ -131,7 +131,7 @@ def synthetic_sequence(cfg: SyntheticConfig = SyntheticConfig()) -> list[CameraF
             motion = FrameMotion(float(dx[i]), float(dy[i]))
         else:
             # image(u) = tex(K_tex R_t K⁻¹ u): the plane at infinity seen through the rotated camera
-            img = cv2.warpPerspective(tex, k_tex @ rotations[i] @ np.linalg.inv(k), (w, h),
+            img = cv2.warpPerspective(tex, k_tex @ rotations[i] @ k_inv, (w, h),
                                       flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP)
             motion = (FrameMotion(0.0, 0.0) if i == 0 else
                       FrameMotion.from_rotation(rotations[i - 1].T @ rotations[i], intr))
