@@ -64,7 +64,8 @@ class CameraConfig:
     tilt_deg: float = 0.0  # pitch of the optical axis above the body x axis (positive = up)
     rate_hz: float = 30.0
     shadows: bool = False
-    multisample: bool = False
+    multisample: bool = False  # 4× MSAA (costly on llvmpipe); replaces edge_antialiasing when on
+    edge_antialiasing: bool = True  # analytic anti-aliasing of geometric edges (sim/edge_aa.py)
     model: CameraModelConfig = field(default_factory=CameraModelConfig)
 
 

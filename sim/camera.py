@@ -15,8 +15,10 @@ One :class:`EgoCamera` per simulation owns one :class:`sim.gl.OffscreenRenderer`
   (u, v) in the previous frame is at (u + dx, v + dy) now (docs/algorithm.md); yawing left gives dx > 0. Zero for
   the first capture and after :meth:`EgoCamera.reset_motion`.
 * **Images.** RGB rendered at ``supersample`` × the frame size (shadows and MSAA only if ``CameraConfig`` asks),
-  then :class:`sim.camera_model.CameraModel` (anti-aliasing, PSF, optional motion blur, noise, gain, 8-bit
-  quantisation); gray = luma of that RGB.
+  with its depth buffer when ``CameraConfig.edge_antialiasing`` is on (the default, unless MSAA is): then
+  :class:`sim.edge_aa.EdgeAntialiaser` re-mixes the pixels along the geometric edges, and
+  :class:`sim.camera_model.CameraModel` applies supersample averaging, PSF, optional motion blur, noise, gain and
+  8-bit quantisation; gray = luma of that RGB.
 * **Instance ids.** A segmentation pass (MuJoCo ``mjRND_SEGMENT`` colours) at the frame's own resolution, so the
   mask has the final image's geometry (pixel (u, v) is the ray through that pixel's centre). To keep it cheap only
   windows around the intruders are rendered: each intruder's geoms' bounding spheres are projected to a
@@ -54,6 +56,7 @@ from detector.types import (
 )
 from scenarios.schema import CameraConfig
 from sim.camera_model import CameraModel, to_gray
+from sim.edge_aa import EdgeAntialiaser
 from sim.gl import OffscreenRenderer, PixelRect
 
 #: MuJoCo camera axes (x right, y up, looking along -z) → OpenCV camera axes (x right, y down, z forward).
@@ -236,6 +239,14 @@ class EgoCamera:
             min_focal_px=self.intrinsics.fx_px * self.camera_model.supersample,
         )  # fmt: skip
         self._raw = np.empty((rh, rw, 3), np.uint8)
+        # Analytic edge anti-aliasing (sim/edge_aa.py): the render goes to _rendered (+ its depth), the re-mixed
+        # image to _raw. MSAA already resolves coverage, so the two are not combined.
+        self._edge_aa: EdgeAntialiaser | None = None
+        if config.edge_antialiasing and not config.multisample:
+            self._edge_aa = EdgeAntialiaser(model, self._renderer.option.geomgroup)
+            self._rendered = np.empty_like(self._raw)
+            self._depth = np.empty((rh, rw), np.float32)
+            self._render_intrinsics = intrinsics_from_fovy(rw, rh, fovy)
 
     # ------------------------------------------------------------------ geometry
     def pose(self) -> CameraPose:
@@ -332,7 +343,13 @@ class EgoCamera:
                 intrinsics=self.intrinsics, pose=pose, true_motion=motion,
             )  # fmt: skip
         self._renderer.update_scene(self.data, self.camera_id)
-        self._renderer.render_rgb(self._raw)
+        if self._edge_aa is None:
+            self._renderer.render_rgb(self._raw)
+        else:
+            self._renderer.render_rgb(self._rendered, self._depth)
+            k = self._render_intrinsics
+            self._edge_aa.apply(self._rendered, self._depth, self._raw, self.data, pose.position_m,
+                                pose.rotation_world_from_cam, k.fx_px, k.fy_px, k.cx_px, k.cy_px)  # fmt: skip
         blur_px = (0.0, 0.0)
         if self.config.model.motion_blur:
             omega = self.angular_velocity_cam_radps()

@@ -2,42 +2,36 @@
 
 Pipeline, in this order, for an (H, W, 3) RGB frame (``CameraModelConfig`` field names in backticks):
 
-1. **Anti-aliasing.** The rasteriser samples each pixel at one point, so a geometric edge (a building, a pole, the
-   horizon) jumps by whole pixels while the camera turns by fractions of one, and every such edge flickers; textures
-   are already filtered (mipmaps) and do not. The remedies, measured with the shimmer test of
-   tests/test_camera_model.py (static scene with high-contrast boxes and poles, 12 frames, 0.13 px / 0.07 px
-   rotation steps, motion compensated exactly; "over T" = edge pixels changing by more than the detector's
-   threshold ``GmmParams().t`` = 35 DN) at 640×480, noise-free, with the one-core rate of a whole detector-camera
-   frame (``benchmark_render(640, 480, clock="cpu")`` with ``LP_NUM_THREADS=0``, frames per CPU-second, medians of
-   3 interleaved runs on a shared 2-core machine; ``pytest -s tests/test_camera_model.py -k shimmer`` prints the
-   current shimmer figures at 320×240):
+1. **Anti-aliasing** (before this model; ``CameraConfig`` fields). The rasteriser samples each pixel at one point,
+   so a geometric edge (a building, a pole, the ground's far edge) jumps by whole pixels while the camera turns by
+   fractions of one, and every such edge flickers; textures are already filtered (mipmaps) and do not. The
+   remedies, measured with the shimmer test of tests/test_camera_model.py (static scene with high-contrast boxes
+   and poles, 12 frames, 0.13 px / 0.07 px rotation steps, motion compensated exactly; "over T" = edge pixels
+   changing by more than the detector's threshold ``GmmParams().t`` = 35 DN) at 640×480, noise-free, with the
+   one-core cost of a whole detector-camera frame (``LP_NUM_THREADS=0``, same process, frames alternated, medians;
+   a shared 2-core machine; ``pytest -s tests/test_camera_model.py -k shimmer`` prints the current shimmer figures):
 
-   ========================  ==============  ==========  ====================
-   setting                   p99 at edges    over T      frames/s, one core
-   ========================  ==============  ==========  ====================
-   raw (no PSF)              176 DN          5.4 %       –
-   PSF σ 0.6 (default)       115 DN          6.4 %       81 (77–88)
-   PSF σ 0.8                 85 DN           7.0 %       not measured
-   PSF σ 1.0                 68 DN           6.4 %       80 (75–86)
-   4× MSAA + PSF σ 0.6       21 DN           0.00 %      36 (36–38)
-   2×2 supersample + PSF     52 DN           3.7 %       33 (31–34)
-   ========================  ==============  ==========  ====================
+   ==================================================  ==============  ==========  ========================
+   setting                                             p99 at edges    over T      one core, per frame
+   ==================================================  ==============  ==========  ========================
+   raw (no PSF, no anti-aliasing)                      176 DN          5.4 %       –
+   PSF σ 0.6 alone (``edge_antialiasing: false``)      115 DN          6.4 %       15.8 ms
+   PSF σ 1.0 alone                                     68 DN           6.4 %       about the same
+   edge anti-aliasing + PSF σ 0.6 (**default**)        27 DN           0.40 %      17.2 ms (+1.4)
+   4× MSAA + PSF σ 0.6 (``multisample: true``)         21 DN           0.001 %     ~2.2× the frame
+   2×2 supersample + PSF                               52 DN           3.7 %       ~2.4× the frame
+   ==================================================  ==============  ==========  ========================
 
    A wider PSF lowers the size of each jump but not the share of edge pixels whose jump crosses T (a 1-px step of
    an edge of contrast C changes a pixel by C · erf(0.5 / (σ√2)): 0.59 C at σ 0.6, 0.38 C at σ 1.0, still above
-   35 DN for the scene's ~200 DN edges; only σ ≈ 2.3 px, far blurrier than a real camera, would get below it), so
-   no PSF inside the issue's 0.5–1 px stops the shimmer. 4× MSAA (``CameraConfig.multisample``: MSAA's rotated
-   sample grid gives 5 coverage levels on near-axis edges, a 2×2 ordered grid only 3) plus the PSF is the only
-   setting that stops it, and the cheapest of the anti-aliasing ones, but on llvmpipe it costs ~2.2× the frame
-   (per-sample depth and colour work plus a 2.7 ms resolve; the sample count cannot be lowered below 4 there)
-   and does not fit 60 frames/s at 640×480 on one core. Coverage-based alternatives measured on the way were no
-   cheaper: one extra full-frame flat-colour id pass costs 3.4 ms here, so the 4 jittered passes a rooks pattern
-   needs would cost more than MSAA's extra. The scenario library's default scenes (textured ground, hazy
-   horizon, no structures) flicker little without MSAA (0.1–0.3 % of edge pixels over the old 25 DN threshold,
-   0.00 % with MSAA). So the default stays the PSF σ 0.6 alone, for speed, and ``multisample: true`` is the
-   setting to use wherever edges matter (structures, false-alarm studies). ``supersample`` = N > 1 renders at
-   (N·H, N·W) and averages each N×N block (``cv2.resize(..., INTER_AREA)``, the exact box filter); it is kept for
-   completeness and for a GPU, where its cost does not matter.
+   35 DN for the scene's ~200 DN edges), so no PSF inside the issue's 0.5–1 px stops the shimmer. The default,
+   ``CameraConfig.edge_antialiasing`` (sim/edge_aa.py), computes each geometric edge's sub-pixel position from
+   the scene's geometry and gives the straddling pixels their area share: it leaves mostly poles and slivers
+   narrower than a pixel, which the raster shows or drops whole. 4× MSAA (``CameraConfig.multisample``, which
+   turns edge anti-aliasing off) also resolves those, at ~2.2× the frame on llvmpipe (per-sample depth and colour
+   work plus a 2.7 ms resolve; the sample count cannot be lowered below 4 there): the setting for thin-structure
+   studies, or on a GPU. ``supersample`` = N > 1 renders at (N·H, N·W) and averages each N×N block
+   (``cv2.resize(..., INTER_AREA)``, the exact box filter); edge anti-aliasing then works at the render's size.
 2. **Lens blur (PSF).** A Gaussian point-spread function of standard deviation ``psf_sigma_px`` (pixels), separable,
    ``cv2.GaussianBlur`` with reflected borders. Real lenses + sensors resolve about 0.5–1 px; the PSF also turns the
    residual aliasing steps of step 1 into ramps.

@@ -292,14 +292,20 @@ class OffscreenRenderer:
             raise RuntimeError("OffscreenRenderer: render called after close()")
         self._gl.make_current()
 
-    def render_rgb(self, out: np.ndarray) -> np.ndarray:
-        """Render the whole image into ``out`` ((H, W, 3) uint8, C-contiguous), rows bottom-up (GL order)."""
+    def render_rgb(self, out: np.ndarray, depth: np.ndarray | None = None) -> np.ndarray:
+        """Render the whole image into ``out`` ((H, W, 3) uint8, C-contiguous), rows bottom-up (GL order).
+
+        ``depth``: optional (H, W) float32, C-contiguous, filled with the OpenGL window depth in [0, 1] of the same
+        render (standard perspective depth between the model's znear and zfar), also bottom-up.
+        """
         self._require_open()
+        if depth is not None and depth.shape != out.shape[:2]:
+            raise ValueError(f"render_rgb: expected depth of shape {out.shape[:2]}, found {depth.shape}")
         rect = mujoco.MjrRect(0, 0, out.shape[1], out.shape[0])
         self.scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = False
         self.scene.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = False
         mujoco.mjr_render(rect, self.scene, self._con)
-        mujoco.mjr_readPixels(out, None, rect, self._con)
+        mujoco.mjr_readPixels(out, depth, rect, self._con)
         return out
 
     def render_segment_window(self, window: PixelRect, image_w_px: int, image_h_px: int, out: np.ndarray) -> None:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import sim.gl  # noqa: F401  (first: sets MUJOCO_GL before mujoco is imported, see sim/gl.py)
 
 # isort: split
+import dataclasses
 import statistics
 import time
 from dataclasses import dataclass, field
@@ -230,10 +231,7 @@ def benchmark_render(
         raise ValueError(f"benchmark_render: expected frames >= 1 and repeats >= 1, found {frames}, {repeats}")
     n_frames = frames
     base = camera_config or CameraConfig()
-    cfg = CameraConfig(
-        width_px=width_px, height_px=height_px, hfov_deg=base.hfov_deg, tilt_deg=base.tilt_deg,
-        rate_hz=base.rate_hz, shadows=base.shadows, multisample=base.multisample, model=base.model,
-    )  # fmt: skip
+    cfg = dataclasses.replace(base, width_px=width_px, height_px=height_px)
     own_scene = scene is None
     if own_scene:
         scene = build_camera_scene(cfg, intruders={1: (40.0, 2.0, 21.0), 2: (25.0, -3.0, 19.0)})

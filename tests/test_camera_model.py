@@ -179,28 +179,39 @@ def shimmer_metrics(camera: CameraConfig, *, steps: int = SHIMMER_STEPS) -> dict
             "edge_px": float(np.mean(edges))}  # fmt: skip
 
 
-def _shimmer_camera(**model_overrides) -> CameraConfig:
-    multisample = model_overrides.pop("multisample", CameraConfig().multisample)
-    model = dataclasses.replace(CameraModelConfig(), **NOISE_FREE, **model_overrides)
-    return CameraConfig(width_px=320, height_px=240, multisample=multisample, model=model)
+def _shimmer_camera(*, width_px: int = 640, height_px: int = 480, **overrides) -> CameraConfig:
+    """The default detector camera, noise-free; ``multisample`` / ``edge_antialiasing`` go to CameraConfig, the
+    other overrides to its CameraModelConfig."""
+    camera_fields = {k: overrides.pop(k) for k in ("multisample", "edge_antialiasing") if k in overrides}
+    model = dataclasses.replace(CameraModelConfig(), **NOISE_FREE, **overrides)
+    return dataclasses.replace(CameraConfig(), width_px=width_px, height_px=height_px, model=model, **camera_fields)
 
 
 @pytest.mark.render
 def test_edges_do_not_shimmer():
-    """Anti-aliasing: the default camera model flickers measurably less at edges than raw rasterisation, and 4×
-    MSAA (the quality option) far less.
+    """Anti-aliasing: the default camera (analytic edge anti-aliasing + PSF) flickers at edges a small fraction of
+    what raw rasterisation or the PSF alone do, on the structured scene (boxes, poles, the ground's far edge).
 
-    Raw rasterisation (no PSF, no MSAA, no supersampling) moves each edge by whole pixels, so under 0.13 px steps an
-    edge pixel jumps by the full edge contrast. A Gaussian PSF of σ = 0.6 px cannot restore the lost sub-pixel
-    position, but it cuts the jump to erf(0.5 / (σ√2)) ≈ 0.59 of the contrast; MSAA samples coverage at 4 points.
+    Raw rasterisation (no PSF, no anti-aliasing) moves each edge by whole pixels, so under 0.13 px steps an edge
+    pixel jumps by the full edge contrast. A Gaussian PSF of σ = 0.6 px cannot restore the lost sub-pixel
+    position: it only cuts the jump to erf(0.5 / (σ√2)) ≈ 0.59 of the contrast, and most jumps still cross the
+    detector's threshold. Edge anti-aliasing gives each straddling pixel its area share (sim/edge_aa.py); 4×
+    MSAA (the costly option) samples coverage at 4 points. What edge anti-aliasing leaves is mostly poles and
+    slivers narrower than about a pixel, which the raster shows or drops whole.
     """
-    raw = shimmer_metrics(_shimmer_camera(psf_sigma_px=0.0, supersample=1, multisample=False))
+    raw = shimmer_metrics(_shimmer_camera(psf_sigma_px=0.0, supersample=1, edge_antialiasing=False))
+    psf_only = shimmer_metrics(_shimmer_camera(edge_antialiasing=False))
     default = shimmer_metrics(_shimmer_camera())
     msaa = shimmer_metrics(_shimmer_camera(multisample=True))
-    print(f"shimmer raw {raw}\nshimmer default {default}\nshimmer msaa {msaa}")
-    assert raw["edge_px"] > 500, raw  # the scene really has edges
-    # default (PSF) vs raw: the jump amplitude at edges shrinks by about the PSF's factor (0.59)
-    assert default["p99_dn"] < 0.8 * raw["p99_dn"], (default, raw)
-    # 4× MSAA + PSF: flicker a fraction of raw's, and few pixels cross the detector threshold
-    assert msaa["p99_dn"] < 0.4 * raw["p99_dn"], (msaa, raw)
-    assert msaa["over_t"] < 0.5 * raw["over_t"], (msaa, raw)
+    print(f"shimmer raw {raw}\nshimmer psf only {psf_only}\nshimmer default {default}\nshimmer msaa {msaa}")
+    assert raw["edge_px"] > 2000, raw  # the scene really has edges
+    # the PSF alone: smaller jumps, but about as many pixels crossing the threshold
+    assert psf_only["p99_dn"] < 0.8 * raw["p99_dn"], (psf_only, raw)
+    assert psf_only["over_t"] > 0.5 * raw["over_t"], (psf_only, raw)
+    # the default: jumps a fraction of raw's, few pixels over the threshold
+    assert default["p99_dn"] < 0.35 * raw["p99_dn"], (default, raw)
+    assert default["over_t"] < 0.2 * psf_only["over_t"], (default, psf_only)
+    assert default["over_t"] < 0.01, default
+    # 4× MSAA + PSF: flicker a fraction of raw's
+    assert msaa["p99_dn"] < 0.35 * raw["p99_dn"], (msaa, raw)
+    assert msaa["over_t"] < 0.2 * psf_only["over_t"], (msaa, psf_only)
