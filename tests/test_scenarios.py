@@ -26,14 +26,27 @@ from scenarios.schema import EncounterKind, Scenario, TrajectoryType
 
 REPO = Path(__file__).resolve().parents[1]
 
-EXPECTED_LIBRARY = {
+STARTER_LIBRARY = {
     "head_on_uav", "crossing_uav", "overtaking_uav", "converging_above_uav", "bird_crossing", "bird_flock",
     "yaw_sweep_crossing", "accel_pitch_head_on", "two_intruders", "hover_passing",
 }
+#: The same encounters under a cloudy sky (README "Scenarios").
+CLOUDY_LIBRARY = {"crossing_uav_clouds", "bird_crossing_clouds", "yaw_sweep_crossing_clouds",
+                  "accel_pitch_head_on_clouds"}  # fmt: skip
+EXPECTED_LIBRARY = STARTER_LIBRARY | CLOUDY_LIBRARY
 
 
-def test_library_has_exactly_the_starter_names():
+def test_library_has_exactly_the_starter_names_and_their_cloudy_twins():
     assert set(library_names()) == EXPECTED_LIBRARY
+
+
+@pytest.mark.parametrize("name", sorted(CLOUDY_LIBRARY))
+def test_cloudy_twin_differs_from_its_starter_only_in_the_sky(name):
+    cloudy, clear = load_scenario(name), load_scenario(name.removesuffix("_clouds"))
+    assert cloudy.world.clouds and not clear.world.clouds
+    same = {"name": clear.name, "description": clear.description, "source": clear.source,
+            "world": dataclasses.replace(cloudy.world, clouds=False)}  # fmt: skip
+    assert dataclasses.replace(cloudy, **same) == clear
 
 
 @pytest.mark.parametrize("name", sorted(EXPECTED_LIBRARY))
