@@ -17,7 +17,7 @@ Pipeline, in this order, for an (H, W, 3) RGB frame (``CameraModelConfig`` field
    raw (no PSF, no anti-aliasing)                      176 DN          5.4 %       –
    PSF σ 0.6 alone (``edge_antialiasing: false``)      115 DN          6.4 %       15.8 ms
    PSF σ 1.0 alone                                     68 DN           6.4 %       about the same
-   edge anti-aliasing + PSF σ 0.6 (**default**)        27 DN           0.40 %      17.2 ms (+1.4)
+   edge anti-aliasing + PSF σ 0.6 (**default**)        18 DN           0.31 %      17.2 ms (+1.4)
    4× MSAA + PSF σ 0.6 (``multisample: true``)         21 DN           0.001 %     ~2.2× the frame
    2×2 supersample + PSF                               52 DN           3.7 %       ~2.4× the frame
    ==================================================  ==============  ==========  ========================

@@ -47,7 +47,7 @@ motion compensated exactly):
 =====================================================  ==========  =========  ===========
 scene, 640×480                                         PSF alone   default    4× MSAA
 =====================================================  ==========  =========  ===========
-bench scene (boxes, 0.3 m poles, the ground's edge)    6.4 %       0.40 %     0.001 %
+bench scene (boxes, 0.3 m poles, the ground's edge)    6.4 %       0.31 %     0.001 %
 world with 60 trees, 25 roofed buildings, 25 poles     2.4 %       0.15 %     0.00 %
 =====================================================  ==========  =========  ===========
 
@@ -73,7 +73,11 @@ RIM_SEGMENTS = 32
 #: Polygon sides used for a sphere's or ellipsoid's silhouette.
 OUTLINE_SEGMENTS = 48
 #: An edge is visible where the nearer of its two straddling pixels is within this fraction of the edge's depth.
-DEPTH_TOLERANCE = 0.03
+#: Wide, because a face seen at a grazing angle (a box top just below the camera's height) changes depth by several
+#: percent within the one pixel next to its edge (3 % missed such edges: 0.40 % instead of 0.31 % of the bench
+#: scene's edge pixels over T). Taking a hidden edge for a visible one is mostly harmless: both straddling pixels
+#: then show the occluder, so they have one colour to mix.
+DEPTH_TOLERANCE = 0.10
 #: Ellipsoids and spheres that look smaller than this radius (pixels) have their outline treated as exact: the
 #: inscribed polyhedron is then within a few hundredths of a pixel of it, and the wider re-mix of approximate
 #: outlines (which reads one pixel further out) would erase a small bird's body.
