@@ -56,11 +56,14 @@ def _capture_rgb(camera: EgoCamera, data: mujoco.MjData, yaw_rad: float) -> np.n
 
 
 @pytest.mark.render
-def test_straddling_pixels_take_their_area_share():
+@pytest.mark.parametrize("supersample", [1, 2])
+def test_straddling_pixels_take_their_area_share(supersample):
     """The bright plate's vertical edge is stepped across a pixel in eighths: with edge anti-aliasing each pixel
     of a row is DARK + coverage × (BRIGHT - DARK), coverage = the pixel's area right of the edge (box filter);
-    without it the pixel the edge passes through is all one or the other (errors up to half the contrast)."""
-    cfg = CameraConfig(width_px=160, height_px=120, hfov_deg=60.0, model=CLEAN)
+    without it the pixel the edge passes through is all one or the other (errors up to half the contrast). With
+    ``supersample`` 2 the re-mix works on the 2× render, and the 2×2 average keeps the coverage exact."""
+    cfg = CameraConfig(width_px=160, height_px=120, hfov_deg=60.0,
+                       model=dataclasses.replace(CLEAN, supersample=supersample))  # fmt: skip
     model, data = _plates_scene(cfg, occluder=False)
     on = EgoCamera(model, data, "ego_cam", cfg, {}, np.random.default_rng(0))
     off = EgoCamera(model, data, "ego_cam", dataclasses.replace(cfg, edge_antialiasing=False), {},
@@ -84,7 +87,7 @@ def test_straddling_pixels_take_their_area_share():
         on.close()
         off.close()
     assert max(errors["on"]) <= 2.0, errors["on"]  # rounding of the mix and of the 8-bit render
-    assert max(errors["off"]) > 0.3 * (hi - lo), errors["off"]  # the raster is visibly wrong without it
+    assert max(errors["off"]) > (0.3 if supersample == 1 else 0.15) * (hi - lo), errors["off"]  # visibly wrong
 
 
 @pytest.mark.render
