@@ -7,8 +7,9 @@ Measured here (medians of several timed runs, each after a warm-up):
 * ``render_fps`` at 320×240, 640×480 and 1280×720: one detector-camera frame with the default camera settings
   (shadows and multisampling off, the camera model applied), through ``sim.render_bench.benchmark_render``; reference: the
   60 frames/s target of the foundation issue. Wall-clock (``render_fps``, llvmpipe on every core) and on one core
-  (``render_fps_one_core``: llvmpipe rasterising in the calling thread, frames per CPU-second); and the one-core
-  rate at 640×480 with edge anti-aliasing off (``render_fps_one_core_without_edge_aa``), the reference of its cost.
+  (``render_fps_one_core``: llvmpipe rasterising in the calling thread, frames per CPU-second); and the cost of
+  edge anti-aliasing: one-core 640×480 with and without it, their runs interleaved in one process
+  (``edge_aa_cost_one_core``), so that the machine's changing speed hits both alike.
 * ``world_step_fps`` at 640×480: ``Simulation.step_frame`` on its scripted path, i.e. physics + controller + IMU +
   render + camera model + ground truth per camera frame; reference: the camera rate (real time).
 
@@ -111,34 +112,42 @@ def bench_physics(plan: Plan) -> tuple[float, list[float], float]:
     return med, runs, sc.timing.physics_hz
 
 
-def bench_render(plan: Plan, width_px: int, height_px: int, *, edge_antialiasing: bool = True,
-                 wall_clock: bool = True) -> tuple[float | None, float]:
-    """Frames/s of one detector-camera frame (RGB render + camera model + gray + segmentation + ground truth) at the
-    given size with the default camera settings, on the stand-alone textured scene of ``sim.render_bench``.
-
-    ``edge_antialiasing`` False measures the same without edge anti-aliasing (its cost, in the same run).
-    Returns (wall-clock frames/s in this process, or None without ``wall_clock``; frames/s on one core).
-    llvmpipe rasterises on every core, so the
-    wall-clock figure uses the whole machine. The one-core figure comes from a child process with
-    ``LP_NUM_THREADS=0`` (Mesa then rasterises in the calling thread; it reads the variable once, when the driver
-    loads, hence the separate process), timed per CPU-second so that other load on a shared machine does not count.
-    """
-    from scenarios.schema import CameraConfig
-    from sim.render_bench import benchmark_render
-
-    camera = CameraConfig(edge_antialiasing=edge_antialiasing)
-    wall = None
-    if wall_clock:
-        wall = benchmark_render(width_px, height_px, plan.render_frames_per_run, repeats=plan.runs, clock="wall",
-                                camera_config=camera)  # fmt: skip
-    code = ("from scenarios.schema import CameraConfig; from sim.render_bench import benchmark_render; "
-            f"print(benchmark_render({width_px}, {height_px}, {plan.render_frames_per_run}, repeats={plan.runs}, "
-            f"clock='cpu', camera_config=CameraConfig(edge_antialiasing={edge_antialiasing!r})))")
+def _one_core(code: str, what: str) -> str:
+    """Run ``code`` in a child Python with ``LP_NUM_THREADS=0`` (Mesa then rasterises in the calling thread; it
+    reads the variable once, when the driver loads, hence the separate process); return its last stdout line."""
     env = dict(os.environ, LP_NUM_THREADS="0")
     proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=False)
     if proc.returncode != 0:
-        raise RuntimeError(f"one-core render benchmark ({width_px}x{height_px}) failed: {proc.stderr.strip()}")
-    return (None if wall is None else float(wall)), float(proc.stdout.strip().splitlines()[-1])
+        raise RuntimeError(f"one-core render benchmark ({what}) failed: {proc.stderr.strip()}")
+    return proc.stdout.strip().splitlines()[-1]
+
+
+def bench_render(plan: Plan, width_px: int, height_px: int) -> tuple[float, float]:
+    """Frames/s of one detector-camera frame (RGB render + camera model + gray + segmentation + ground truth) at the
+    given size with the default camera settings, on the stand-alone textured scene of ``sim.render_bench``.
+
+    Returns (wall-clock frames/s in this process, frames/s on one core). llvmpipe rasterises on every core, so the
+    wall-clock figure uses the whole machine. The one-core figure comes from a child process with
+    ``LP_NUM_THREADS=0``, timed per CPU-second so that other load on a shared machine does not count.
+    """
+    from sim.render_bench import benchmark_render
+
+    wall = benchmark_render(width_px, height_px, plan.render_frames_per_run, repeats=plan.runs, clock="wall")
+    code = ("from sim.render_bench import benchmark_render; "
+            f"print(benchmark_render({width_px}, {height_px}, {plan.render_frames_per_run}, repeats={plan.runs}, "
+            "clock='cpu'))")
+    return float(wall), float(_one_core(code, f"{width_px}x{height_px}"))
+
+
+def bench_edge_aa_cost(plan: Plan, width_px: int = 640, height_px: int = 480) -> tuple[float, float]:
+    """One-core frames/s of the default detector camera and of the same without edge anti-aliasing, their runs
+    interleaved in one child process (``sim.render_bench.benchmark_render_interleaved``): (with, without)."""
+    code = ("from scenarios.schema import CameraConfig; "
+            "from sim.render_bench import benchmark_render_interleaved as b; "
+            f"print(*b({width_px}, {height_px}, [CameraConfig(), CameraConfig(edge_antialiasing=False)], "
+            f"{plan.render_frames_per_run}, repeats={plan.runs}, clock='cpu'))")
+    with_aa, without = _one_core(code, f"edge anti-aliasing cost {width_px}x{height_px}").split()
+    return float(with_aa), float(without)
 
 
 def bench_world_step(plan: Plan) -> tuple[float, list[float], float]:
@@ -198,11 +207,11 @@ def run_all(*, json_path: str | Path | None = None, quick: bool = False, progres
         rows.append(Row("sim", f"render + camera model {key}", wall_fps, "frames/s", RENDER_TARGET_FPS, "target"))
         rows.append(Row("sim", f"render + camera model {key}, one core", cpu_fps, "frames/s",
                         RENDER_TARGET_FPS, "target"))
-    say("render 640x480, one core, without edge anti-aliasing")
-    _, cpu_off = bench_render(plan, 640, 480, edge_antialiasing=False, wall_clock=False)
-    result["render_fps_one_core_without_edge_aa"] = {"640x480": cpu_off}
-    rows.append(Row("sim", "render + camera model 640x480, one core: with edge anti-aliasing (default)",
-                    result["render_fps_one_core"]["640x480"], "frames/s", cpu_off, "edge_antialiasing off"))
+    say("edge anti-aliasing cost 640x480, one core")
+    cpu_on, cpu_off = bench_edge_aa_cost(plan)
+    result["edge_aa_cost_one_core"] = {"640x480": {"with": cpu_on, "without": cpu_off}}
+    rows.append(Row("sim", "render + camera model 640x480, one core, runs interleaved: with edge anti-aliasing",
+                    cpu_on, "frames/s", cpu_off, "without it"))
     result["sections"]["render"] = "measured"
 
     say("world step 640x480")

@@ -223,36 +223,61 @@ def benchmark_render(
     per wall-clock second; "cpu" frames per CPU-second of this process (all its threads, llvmpipe's included):
     the rate on one dedicated core, much less disturbed by other load on a shared machine.
     """
+    return benchmark_render_interleaved(width_px, height_px, [camera_config or CameraConfig()], frames,
+                                        repeats=repeats, scene=scene, seed=seed, clock=clock)[0]
+
+
+def benchmark_render_interleaved(
+    width_px: int,
+    height_px: int,
+    camera_configs: list[CameraConfig],
+    frames: int = 60,
+    *,
+    repeats: int = 5,
+    scene: CameraScene | None = None,
+    seed: int = 0,
+    clock: str = "wall",
+) -> list[float]:
+    """:func:`benchmark_render` for several camera settings at once, one camera each, their runs interleaved
+    (run 1 of every setting, then run 2, ...) so that a change of the machine's speed during the measurement hits
+    all of them alike: the way to compare settings on a shared machine. Returns the median frames/s per setting,
+    in the order given. The settings must share the field of view (one scene serves them all)."""
     timers = {"wall": time.perf_counter, "cpu": time.process_time}
     if clock not in timers:
         raise ValueError(f"benchmark_render: clock expected 'wall' or 'cpu', found {clock!r}")
     timer = timers[clock]
     if frames < 1 or repeats < 1:
         raise ValueError(f"benchmark_render: expected frames >= 1 and repeats >= 1, found {frames}, {repeats}")
+    if not camera_configs or len({c.hfov_deg for c in camera_configs}) != 1:
+        raise ValueError(f"benchmark_render_interleaved: expected camera settings with one hfov_deg, found "
+                         f"{[c.hfov_deg for c in camera_configs]}")  # fmt: skip
     n_frames = frames
-    base = camera_config or CameraConfig()
-    cfg = dataclasses.replace(base, width_px=width_px, height_px=height_px)
+    cfgs = [dataclasses.replace(c, width_px=width_px, height_px=height_px) for c in camera_configs]
     own_scene = scene is None
     if own_scene:
-        scene = build_camera_scene(cfg, intruders={1: (40.0, 2.0, 21.0), 2: (25.0, -3.0, 19.0)})
+        scene = build_camera_scene(cfgs[0], intruders={1: (40.0, 2.0, 21.0), 2: (25.0, -3.0, 19.0)})
     assert scene is not None
-    fps = []
-    camera = EgoCamera(scene.model, scene.data, scene.camera_name, cfg, scene.object_ids_by_body,
-                       np.random.default_rng(seed))  # fmt: skip
+    fps: list[list[float]] = [[] for _ in cfgs]
+    cameras: list[EgoCamera] = []
     try:
+        for cfg in cfgs:
+            cameras.append(EgoCamera(scene.model, scene.data, scene.camera_name, cfg, scene.object_ids_by_body,
+                                     np.random.default_rng(seed)))  # fmt: skip
         for _ in range(repeats):
-            if own_scene:
-                scene.set_ego((0.0, 0.0, 20.0), 0.0)
-            camera.reset_motion()
-            camera.capture(0, 0.0)
-            elapsed = 0.0
-            for i in range(n_frames):
+            for k, camera in enumerate(cameras):
                 if own_scene:
-                    scene.set_ego((0.0, 0.0, 20.0), np.radians(0.2 * (i + 1) - 0.2 * n_frames / 2))
-                t0 = timer()
-                camera.capture(i + 1, (i + 1) / cfg.rate_hz)
-                elapsed += timer() - t0
-            fps.append(n_frames / elapsed)
+                    scene.set_ego((0.0, 0.0, 20.0), 0.0)
+                camera.reset_motion()
+                camera.capture(0, 0.0)
+                elapsed = 0.0
+                for i in range(n_frames):
+                    if own_scene:
+                        scene.set_ego((0.0, 0.0, 20.0), np.radians(0.2 * (i + 1) - 0.2 * n_frames / 2))
+                    t0 = timer()
+                    camera.capture(i + 1, (i + 1) / cfgs[k].rate_hz)
+                    elapsed += timer() - t0
+                fps[k].append(n_frames / elapsed)
     finally:
-        camera.close()
-    return float(statistics.median(fps))
+        for camera in cameras:
+            camera.close()
+    return [float(statistics.median(f)) for f in fps]

@@ -215,11 +215,8 @@ def test_bench_table_and_json_shape(monkeypatch, tmp_path, capsys):
     from sim import bench
 
     monkeypatch.setattr(bench, "bench_physics", lambda plan: (3000.0, [2900.0, 3000.0, 3100.0], 1500.0))
-    def fake_render(plan, w, h, *, edge_antialiasing=True, wall_clock=True):
-        cpu = 0.5e7 / (w * h) * (1.0 if edge_antialiasing else 1.1)
-        return (1e7 / (w * h) if wall_clock else None), cpu
-
-    monkeypatch.setattr(bench, "bench_render", fake_render)
+    monkeypatch.setattr(bench, "bench_render", lambda plan, w, h: (1e7 / (w * h), 0.5e7 / (w * h)))
+    monkeypatch.setattr(bench, "bench_edge_aa_cost", lambda plan: (50.0, 55.0))
     monkeypatch.setattr(bench, "bench_world_step", lambda plan: (45.0, [44.0, 45.0, 46.0], 30.0))
     import types
 
@@ -237,12 +234,12 @@ def test_bench_table_and_json_shape(monkeypatch, tmp_path, capsys):
     assert set(on_disk["render_fps"]) == {"320x240", "640x480", "1280x720"}
     assert on_disk["render_fps_one_core"]["640x480"] == pytest.approx(0.5e7 / (640 * 480))
     assert on_disk["world_step_fps"] == {"640x480": 45.0}
-    assert on_disk["render_fps_one_core_without_edge_aa"]["640x480"] == pytest.approx(1.1 * 0.5e7 / (640 * 480))
+    assert on_disk["edge_aa_cost_one_core"] == {"640x480": {"with": 50.0, "without": 55.0}}
     assert on_disk["sections"]["detector"].startswith("absent")
     table = out.getvalue()
     assert "| sim | physics (mj_step) | 3,000.0 steps/s | 1,500 (real time at physics_hz) | 2.00 |" in table
     assert f"| {1e7 / (640 * 480) / 60:.2f} |" in table  # render ratio against the 60 fps target
-    assert "with edge anti-aliasing (default)" in table and f"| {1 / 1.1:.2f} |" in table  # its cost, same run
+    assert "interleaved: with edge anti-aliasing | 50.0 frames/s | 55 (without it) | 0.91 |" in table
     assert "Sections absent: detector" in table
     assert on_disk["sections"]["rtl"] == "failed: RuntimeError: core exploded"
     assert "Sections FAILED: rtl (RuntimeError: core exploded)" in table
@@ -261,5 +258,6 @@ def test_bench_quick_measures_for_real(tmp_path, monkeypatch):
     assert res["physics_steps_per_s"] > 0 and res["world_step_fps"]["640x480"] > 0
     assert all(v > 0 for v in res["render_fps"].values())
     assert all(v > 0 for v in res["render_fps_one_core"].values())
-    assert res["render_fps_one_core_without_edge_aa"]["640x480"] > 0
+    cost = res["edge_aa_cost_one_core"]["640x480"]
+    assert cost["with"] > 0 and cost["without"] > 0
     print(json.dumps({k: res[k] for k in ("physics_steps_per_s", "render_fps", "render_fps_one_core", "world_step_fps")}), file=sys.stderr)
