@@ -2,7 +2,7 @@
 
 Why: the rasteriser samples each pixel at its centre, so the outline of a building, a pole or the ground's far
 edge jumps by a whole pixel when the camera turns by a fraction of one, and a background subtractor reports the
-jump as motion (textures are mipmapped and do not jump). 4× MSAA fixes it but costs ~2.2× the frame on llvmpipe.
+jump as motion (textures are mipmapped and do not jump). 4× MSAA fixes it but costs ~2× the frame on llvmpipe.
 This module fixes most of it for a few percent of the frame, in the spirit of geometric post-process anti-aliasing
 (GPAA): the scene's geometry is known exactly, so each edge's sub-pixel position is computed instead of sampled,
 and the pixels that straddle it are re-mixed by the area the edge really gives each.
@@ -52,7 +52,7 @@ world with 60 trees, 25 roofed buildings, 25 poles     2.4 %       0.15 %     0.
 =====================================================  ==========  =========  ===========
 
 The cost on one core at 640×480: ~1.4 ms per frame on the bench scene (depth read-back ~0.7 ms, copy, segments and
-re-mix), against ~17 ms for the whole frame; MSAA costs ~16 ms more. Limits: objects and slivers narrower than about
+re-mix), against ~17 ms for the whole frame; MSAA costs ~14 ms more. Limits: objects and slivers narrower than about
 a pixel still appear and vanish with the raster (no pixel of theirs to re-mix: most of what is left above); where
 two edges meet (a corner) the mix is approximate.
 """
