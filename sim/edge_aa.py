@@ -197,7 +197,8 @@ class EdgeAntialiaser:
     def apply(self, raw: np.ndarray, depth: np.ndarray, out: np.ndarray, data: mujoco.MjData,
               camera_position_m: np.ndarray, rotation_world_from_cam: np.ndarray, fx_px: float, fy_px: float,
               cx_px: float, cy_px: float) -> int:
-        """Write ``raw`` with its geometric edges re-mixed into ``out``; return how many edge pixels it re-mixed.
+        """Write ``raw`` with its geometric edges re-mixed into ``out``; return at how many (segment, column or row)
+        positions it re-mixed pixels.
 
         raw, out: (H, W, 3) uint8, GL row order (bottom-up), as rendered; out may not be raw. depth: (H, W)
         float32 window depth in [0, 1] from the same render (standard OpenGL perspective depth). The camera:

@@ -150,7 +150,6 @@ def shimmer_metrics(camera: CameraConfig, *, steps: int = SHIMMER_STEPS) -> dict
 
     scene = build_camera_scene(camera, intruders={})
     cam = EgoCamera(scene.model, scene.data, scene.camera_name, camera, {}, np.random.default_rng(0))
-    w, h = camera.width_px, camera.height_px
     k = cam.intrinsics.matrix()
     frames, rotations = [], []
     try:
@@ -163,6 +162,14 @@ def shimmer_metrics(camera: CameraConfig, *, steps: int = SHIMMER_STEPS) -> dict
             rotations.append(frame.pose.rotation_world_from_cam)
     finally:
         cam.close()
+    return flicker_stats(frames, rotations, k)
+
+
+def flicker_stats(frames: list[np.ndarray], rotations: list[np.ndarray], k: np.ndarray) -> dict[str, float]:
+    """The measure of :func:`shimmer_metrics` on captured gray frames (float32 (H, W)), their camera rotations
+    (world←camera, OpenCV axes) and the intrinsic matrix K: p99 of |difference| at edge pixels (DN), the fraction
+    over the detector threshold, and the edge pixels per frame pair."""
+    h, w = frames[0].shape
     border = 6
     inner = (slice(border, h - border), slice(border, w - border))
     diffs, edges = [], []

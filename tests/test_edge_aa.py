@@ -9,10 +9,10 @@ import sim.gl  # noqa: F401  (first: sets MUJOCO_GL before mujoco is imported)
 import dataclasses
 import math
 
-import cv2
 import mujoco
 import numpy as np
 import pytest
+from test_camera_model import flicker_stats  # pytest puts tests/ on sys.path
 
 from scenarios.schema import CameraConfig, CameraModelConfig
 from sim.camera import EgoCamera, fovy_from_hfov
@@ -201,9 +201,8 @@ def test_apply_rejects_mismatched_buffers():
 
 
 def _world_shimmer(edge_antialiasing: bool) -> dict[str, float]:
-    """The shimmer measure of tests/test_camera_model.py on a scenario world with trees (ellipsoid crowns),
+    """The shimmer measure of tests/test_camera_model.py (``flicker_stats``) on a scenario world with trees (ellipsoid crowns),
     buildings with roofs and poles, seen from 25 m: 12 frames of 0.13 px / 0.07 px rotation steps."""
-    from detector.gmm import GmmParams
     from scenarios.loader import load_scenario
     from scenarios.schema import StructuresConfig
     from sim.simulation import Simulation
@@ -231,16 +230,7 @@ def _world_shimmer(edge_antialiasing: bool) -> dict[str, float]:
             frames.append(frame.gray.astype(np.float32))
             rotations.append(frame.pose.rotation_world_from_cam)
         k = cam.intrinsics.matrix()
-        w, h = cam.intrinsics.width_px, cam.intrinsics.height_px
-    inner = (slice(6, h - 6), slice(6, w - 6))
-    diffs = []
-    for prev, cur, r_prev, r_cur in zip(frames[:-1], frames[1:], rotations[:-1], rotations[1:], strict=True):
-        warped = cv2.warpPerspective(prev, k @ r_cur.T @ r_prev @ np.linalg.inv(k), (w, h), flags=cv2.INTER_CUBIC)
-        gradient = np.hypot(cv2.Sobel(warped, cv2.CV_32F, 1, 0), cv2.Sobel(warped, cv2.CV_32F, 0, 1))
-        diffs.append(np.abs(warped - cur)[inner][gradient[inner] > 200.0])
-    d = np.concatenate(diffs)
-    return {"p99_dn": float(np.percentile(d, 99)), "over_t": float(np.mean(d > GmmParams().t)),
-            "edge_px": float(d.size / len(diffs))}  # fmt: skip
+    return flicker_stats(frames, rotations, k)
 
 
 @pytest.mark.render
