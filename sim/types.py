@@ -80,6 +80,61 @@ class IntruderState:
 
 
 @dataclass(frozen=True)
+class MissionReference:
+    """The ego's mission path at ``t_s`` (the scenario's nominal path): position (m), velocity (m/s), world (3,),
+    heading (rad, from world +x towards +y)."""
+
+    t_s: float
+    position_m: np.ndarray
+    velocity_mps: np.ndarray
+    yaw_rad: float
+
+
+@dataclass(frozen=True)
+class CommandEnvelope:
+    """The limits within which the ego flies a ``VelocityCommand`` (``Simulation.envelope``): horizontal speed
+    (m/s), climb and descent rates (m/s, both positive numbers), yaw rate (rad/s) and the rate at which the
+    velocity set-point may change (m/s², the acceleration the controller is asked for). Commands outside are
+    clipped (``clip``), not rejected."""
+
+    max_horizontal_speed_mps: float = 12.0
+    max_climb_rate_mps: float = 4.0
+    max_descent_rate_mps: float = 3.0
+    max_yaw_rate_radps: float = 1.0
+    max_accel_mps2: float = 4.0
+
+    def clip(self, command: VelocityCommand) -> VelocityCommand:
+        """``command`` with its horizontal speed, vertical rate and yaw rate clipped to the envelope (the
+        acceleration limit applies over time, in the simulator)."""
+        v = np.array(command.velocity_mps, dtype=float)
+        h = float(np.hypot(v[0], v[1]))
+        if h > self.max_horizontal_speed_mps:
+            v[:2] *= self.max_horizontal_speed_mps / h
+        v[2] = min(max(v[2], -self.max_descent_rate_mps), self.max_climb_rate_mps)
+        r = min(max(command.yaw_rate_radps, -self.max_yaw_rate_radps), self.max_yaw_rate_radps)
+        return VelocityCommand(v, r)
+
+
+@dataclass(frozen=True)
+class IntruderInfo:
+    """What is fixed about one intruder over a run: object id (as in the instance mask), kind, the scenario's
+    name for it (flock members: ``name#k``) and the radius of its bounding sphere (m), used for separation."""
+
+    object_id: int
+    kind: IntruderKind
+    name: str
+    radius_m: float
+
+
+@dataclass(frozen=True)
+class Crash:
+    """The ego touched the ground or a structure at ``t_s``: what it hit (a MuJoCo geom name or kind)."""
+
+    t_s: float
+    what: str
+
+
+@dataclass(frozen=True)
 class SimStep:
     """What one ``Simulation.step_frame`` returns.
 
@@ -91,3 +146,4 @@ class SimStep:
     imu: tuple[ImuSample, ...]
     ego: EgoState
     intruders: tuple[IntruderState, ...]
+    crash: Crash | None = None
