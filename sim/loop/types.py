@@ -9,6 +9,7 @@ only the intruder's motion relative to the ego does (and the error of the attitu
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import math
 from dataclasses import dataclass
@@ -16,8 +17,16 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from detector.types import Box, CameraIntrinsics
-from sim.types import CommandEnvelope, EgoState, IntruderState, MissionReference, VelocityCommand, _vec
+from detector.types import Box, CameraIntrinsics, Detections, FrameMotion
+from sim.types import (
+    CommandEnvelope,
+    EgoState,
+    IntruderState,
+    MissionReference,
+    SimStep,
+    VelocityCommand,
+    _vec,
+)
 
 
 class TrackStatus(enum.Enum):
@@ -137,3 +146,37 @@ class Policy(Protocol):
 
     def act(self, observation: PolicyObservation) -> VelocityCommand | None:
         """The decision for this frame."""
+
+
+@dataclass(frozen=True)
+class LoopFrame:
+    """One camera frame of a closed-loop run, as ``LoopRunner`` hands it to its frame callbacks (the annotated
+    video, the Gymnasium env) and, without images (``without_images``), keeps in its trace for the plots.
+
+    ``step``: the simulator's output (frame, IMU, true ego and intruders, crash). ``motion``: the ego-motion
+    estimate fed to the detector. ``decision``: what the policy decided at this frame (None: fly the mission
+    path); ``applied``: the command the simulator flies from this frame on, after the loop's latency (None: the
+    mission path). ``alert``: the policy's alert behind ``decision``.
+    """
+
+    step: SimStep
+    motion: FrameMotion | None
+    detections: Detections
+    tracks: tuple[Track, ...]
+    ego_estimate: EgoEstimate
+    mission: MissionReference
+    decision: VelocityCommand | None
+    applied: VelocityCommand | None
+    alert: Alert | None
+
+    @property
+    def t_s(self) -> float:
+        return self.step.frame.t_s
+
+    def without_images(self) -> LoopFrame:
+        """A copy without the frame's images, instance mask and the detector's mask (kept: boxes, ground-truth
+        objects, states), small enough to keep for every frame of a run."""
+        f = self.step.frame
+        light = dataclasses.replace(f, gray=np.empty((0, 0), np.uint8), rgb=None, instance_ids=None)
+        det = dataclasses.replace(self.detections, mask=np.zeros((0, 0), bool))
+        return dataclasses.replace(self, step=dataclasses.replace(self.step, frame=light, imu=()), detections=det)
