@@ -1,0 +1,24 @@
+# Collision course (README "Closed loop"): Small UAV crossing from the left at 90 deg on a collision course (as cc_crossing_uav) under a cloudy sky.
+# Flown unequipped (uavtb run --policy none) it ends in an NMAC or a collision; the equipped ego must avoid it.
+schema_version: 1
+name: cc_crossing_uav_clouds
+description: Small UAV crossing from the left at 90 deg on a collision course (as cc_crossing_uav) under a cloudy sky.
+duration_s: 11.0
+seed: 22
+ego:
+  start_position_m: [0.0, 0.0, 120.0]
+  camera: {hfov_deg: 60.0, tilt_deg: 20}
+  path:
+    - {t_s: 0.0, velocity_mps: [6.0, 0.0, 0.0]}
+intruders:
+  - kind: uav
+    name: quad_crossing
+    size_m: 1.2
+    trajectory:
+      type: encounter
+      encounter: {kind: crossing, speed_mps: 3.0, t_cpa_s: 8.0, miss_distance_m: 1.0, vertical_offset_m: 0.5,
+                  angle_deg: -90.0}
+world:
+  clouds: true
+  # light turbulence (README "Scenarios"): the attitude jitter of a real small quadrotor, 2-3 deg/s RMS
+  wind: {gust_std_mps: 0.8, torque_std_nm: 0.01}
