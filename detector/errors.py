@@ -6,6 +6,32 @@ Every message names the input, what was expected and what was found. Layers impo
 
 from __future__ import annotations
 
+import reprlib
+
+#: At most this many characters of a found value are quoted in a message.
+EXCERPT_CHARS = 80
+#: At most this many characters of a ``Described`` found value (the raiser's own words) are printed.
+DESCRIPTION_CHARS = 240
+
+# Bounded repr: a huge or self-similar value (a 50 MB string, a YAML alias bomb) is never expanded in full.
+_REPR = reprlib.Repr()
+_REPR.maxlevel, _REPR.maxlist, _REPR.maxtuple, _REPR.maxdict, _REPR.maxset = 3, 6, 6, 6, 6
+_REPR.maxstring = _REPR.maxother = _REPR.maxlong = EXCERPT_CHARS
+_CONTROL = {c: f"\\x{c:02x}" for c in range(32)} | {ord("\n"): "\\n", ord("\r"): "\\r", ord("\t"): "\\t"}
+
+
+class Described(str):
+    """A found value that is the raiser's description of what it found ("missing", "unknown key 'x'"): printed as
+    is, not quoted; the raiser puts input text into it only through ``excerpt``."""
+
+
+def excerpt(value: object, limit: int = EXCERPT_CHARS) -> str:
+    """One-line, short text of ``value`` for a message: its repr (a ``Described`` as is), at most ``limit``
+    characters (cut with "…"), control characters (newlines, tabs, ...) escaped, so that a message stays one line."""
+    text = str(value) if isinstance(value, Described) else _REPR.repr(value)
+    text = text.translate(_CONTROL)
+    return text if len(text) <= limit else text[: limit - 1] + "…"
+
 
 class UavtbError(Exception):
     """Base of every error this project raises on purpose (user errors, missing tools, build failures)."""
@@ -19,7 +45,8 @@ class ScenarioError(UavtbError, ValueError):
         self.key_path = key_path
         self.expected = expected
         self.found = found
-        super().__init__(f"{source}: {key_path}: expected {expected}, found {found!r}")
+        shown = excerpt(found, DESCRIPTION_CHARS if isinstance(found, Described) else EXCERPT_CHARS)
+        super().__init__(f"{source}: {key_path}: expected {expected}, found {shown}".translate(_CONTROL))
 
 
 class RecordingError(UavtbError, ValueError):

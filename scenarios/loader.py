@@ -2,12 +2,18 @@
 
 The mapping is generic: the loader walks the dataclass fields and their type hints (nested dataclasses, enums by
 value, ``X | None``, fixed-length tuples such as ``tuple[float, float, float]`` and variable ones such as
-``tuple[Waypoint, ...]``), so a field added to the schema is loadable without touching this file. Range and
-consistency rules (positive speeds, rates dividing the physics rate, image sizes, ...) are listed in ``_RULES`` and
-``_check_scenario``.
+``tuple[Waypoint, ...]``), so a field added to the schema is loadable without touching this file. The range of
+every field and the rules across fields (rates dividing the physics rate, altitudes, ...) are the schema's
+(``scenarios.schema.RULES``, ``check_scenario``).
+
+YAML is read by a ``yaml.SafeLoader`` subclass (plain data only) that also reads the YAML 1.2 exponent form of a
+number (``1e9``, which YAML 1.1 reads as a string), rejects a key given twice, and bounds the input: at most
+``MAX_SCENARIO_BYTES`` bytes (checked before parsing), ``MAX_YAML_DEPTH`` levels of nesting and ``MAX_YAML_NODES``
+nodes with every alias expanded (an "alias bomb" is refused before it is built).
 
 Every user error raises ``detector.errors.ScenarioError`` with one message naming the file, the key path
-(``intruders[1].trajectory.encounter.speed_mps``), what was expected and what was found.
+(``intruders[1].trajectory.encounter.speed_mps``), what was expected and what was found (at most a short excerpt
+of it, ``detector.errors.excerpt``).
 """
 
 from __future__ import annotations
@@ -16,105 +22,32 @@ import dataclasses
 import difflib
 import enum
 import math
+import re
 import types
 import typing
-from collections.abc import Callable
 from functools import cache
 from pathlib import Path
 
 import yaml
 
-from detector.errors import ScenarioError
+from detector.errors import Described, ScenarioError, excerpt
 from scenarios import schema
 from scenarios.schema import SCHEMA_VERSION, Scenario
 
 LIBRARY_DIR = Path(__file__).resolve().parent / "library"
 
-# Largest camera image the testbed renders (the detectors and the RTL are built for up to 1280x720; 1080p is
-# allowed for recordings and visualisation).
-MAX_WIDTH_PX = 1920
-MAX_HEIGHT_PX = 1080
+#: Largest scenario file read, bytes (the library's are about 3 kB).
+MAX_SCENARIO_BYTES = 1 << 20
+#: Deepest nesting of YAML collections (a scenario needs about 6).
+MAX_YAML_DEPTH = 32
+#: Most YAML nodes in a document, every alias counted as the nodes it stands for.
+MAX_YAML_NODES = 100_000
 
 # Keys that exist on the dataclasses but are set by the loader, never by the file.
 _LOADER_ONLY_FIELDS = {(Scenario, "source")}
 
 
-class _Text(str):
-    """A ``found`` value printed as is (ScenarioError formats ``found`` with repr)."""
-
-    def __repr__(self) -> str:
-        return str(self)
-
-
-# ------------------------------------------------------------------------------------------------ range rules
-def _positive(x) -> bool:
-    return x > 0
-
-
-def _non_negative(x) -> bool:
-    return x >= 0
-
-
-def _between(lo, hi) -> Callable:
-    return lambda x: lo <= x <= hi
-
-
-# (dataclass, field) -> (predicate on the converted value, what is expected)
-_RULES: dict[tuple[type, str], tuple[Callable, str]] = {
-    (schema.Scenario, "duration_s"): (_between(1e-3, 3600.0), "a duration in (0, 3600] s"),
-    (schema.Scenario, "seed"): (_between(0, 2**63 - 1), "a seed in 0..2**63-1"),
-    (schema.Scenario, "name"): (lambda s: bool(s.strip()), "a non-empty name"),
-    (schema.Timing, "physics_hz"): (_between(50.0, 20000.0), "a physics rate in 50..20000 Hz"),
-    (schema.Timing, "control_hz"): (_positive, "a rate > 0 Hz"),
-    (schema.CameraConfig, "width_px"): (_between(16, MAX_WIDTH_PX), f"a width in 16..{MAX_WIDTH_PX} px"),
-    (schema.CameraConfig, "height_px"): (_between(16, MAX_HEIGHT_PX), f"a height in 16..{MAX_HEIGHT_PX} px"),
-    (schema.CameraConfig, "hfov_deg"): (lambda x: 1.0 <= x <= 170.0, "a horizontal field of view in 1..170 deg"),
-    (schema.CameraConfig, "tilt_deg"): (_between(-90.0, 90.0), "a tilt in -90..90 deg"),
-    (schema.CameraConfig, "rate_hz"): (_positive, "a rate > 0 Hz"),
-    (schema.CameraModelConfig, "psf_sigma_px"): (_between(0.0, 10.0), "a PSF sigma in 0..10 px"),
-    (schema.CameraModelConfig, "read_noise_dn"): (_between(0.0, 50.0), "a read noise in 0..50 DN"),
-    (schema.CameraModelConfig, "full_well_e"): (_positive, "a full-well capacity > 0 electrons"),
-    (schema.CameraModelConfig, "gain"): (_between(0.01, 100.0), "a gain in 0.01..100"),
-    (schema.CameraModelConfig, "exposure_s"): (_between(0.0, 0.1), "an exposure time in 0..0.1 s"),
-    (schema.CameraModelConfig, "supersample"): (_between(1, 4), "a supersampling factor in 1..4"),
-    (schema.ImuConfig, "rate_hz"): (_positive, "a rate > 0 Hz"),
-    (schema.ImuConfig, "gyro_noise_density_radps_rthz"): (_non_negative, "a noise density >= 0"),
-    (schema.ImuConfig, "gyro_bias_rw_radps2_rthz"): (_non_negative, "a bias random walk >= 0"),
-    (schema.ImuConfig, "gyro_turn_on_bias_radps"): (_non_negative, "a turn-on bias std >= 0"),
-    (schema.ImuConfig, "accel_noise_density_mps2_rthz"): (_non_negative, "a noise density >= 0"),
-    (schema.ImuConfig, "accel_bias_rw_mps3_rthz"): (_non_negative, "a bias random walk >= 0"),
-    (schema.ImuConfig, "accel_turn_on_bias_mps2"): (_non_negative, "a turn-on bias std >= 0"),
-    (schema.ImuConfig, "preflight_s"): (_between(0.0, 60.0), "a pre-flight duration in 0..60 s"),
-    (schema.VelocitySetpoint, "t_s"): (_non_negative, "a time >= 0 s"),
-    (schema.VelocitySetpoint, "velocity_mps"): (lambda v: math.hypot(*v) <= 20.0,
-                                                "a velocity of at most 20 m/s (the ego's envelope)"),
-    (schema.VelocitySetpoint, "yaw_rate_dps"): (_between(-180.0, 180.0), "a yaw rate in -180..180 deg/s"),
-    (schema.EgoConfig, "mass_kg"): (_between(0.2, 10.0), "a mass in 0.2..10 kg"),
-    (schema.EgoConfig, "start_position_m"): (lambda p: p[2] > 0.5, "a start position with z > 0.5 m"),
-    (schema.EgoConfig, "path"): (lambda p: len(p) >= 1, "at least one velocity set-point"),
-    (schema.EncounterSpec, "speed_mps"): (_between(0.1, 60.0), "a speed in 0.1..60 m/s"),
-    (schema.EncounterSpec, "t_cpa_s"): (_non_negative, "a time of closest approach >= 0 s"),
-    (schema.EncounterSpec, "miss_distance_m"): (_non_negative, "a miss distance >= 0 m"),
-    (schema.EncounterSpec, "angle_deg"): (lambda a: a is None or -360.0 <= a <= 360.0,
-                                          "an angle in -360..360 deg"),
-    (schema.Waypoint, "t_s"): (_non_negative, "a time >= 0 s"),
-    (schema.WanderSpec, "radius_m"): (_positive, "a radius > 0 m"),
-    (schema.WanderSpec, "speed_mps"): (_between(0.1, 40.0), "a speed in 0.1..40 m/s"),
-    (schema.IntruderSpec, "kind"): (lambda k: k in ("uav", "bird"), "one of 'uav', 'bird'"),
-    (schema.IntruderSpec, "size_m"): (_between(0.05, 10.0), "a size in 0.05..10 m"),
-    (schema.IntruderSpec, "count"): (_between(1, 200), "a count in 1..200"),
-    (schema.IntruderSpec, "spread_m"): (_non_negative, "a spread >= 0 m"),
-    (schema.StructuresConfig, "trees"): (_between(0, 2000), "a count in 0..2000"),
-    (schema.StructuresConfig, "buildings"): (_between(0, 500), "a count in 0..500"),
-    (schema.StructuresConfig, "poles"): (_between(0, 2000), "a count in 0..2000"),
-    (schema.StructuresConfig, "area_m"): (_positive, "an area side > 0 m"),
-    (schema.WorldConfig, "ground_size_m"): (_between(50.0, 20000.0), "a ground size in 50..20000 m"),
-    (schema.WorldConfig, "texture_px"): (_between(64, 8192), "a texture size in 64..8192 px"),
-    (schema.WindConfig, "gust_std_mps"): (_between(0.0, 15.0), "a gust std in 0..15 m/s"),
-    (schema.WindConfig, "gust_time_constant_s"): (_between(0.01, 600.0), "a time constant in 0.01..600 s"),
-    (schema.WindConfig, "torque_std_nm"): (_between(0.0, 1.0), "a torque std in 0..1 N·m"),
-    (schema.WindConfig, "torque_time_constant_s"): (_between(0.01, 60.0), "a time constant in 0.01..60 s"),
-}
+_Text = Described  # a found value printed as is (ScenarioError quotes any other found value as a repr excerpt)
 
 
 # ------------------------------------------------------------------------------------------------ conversion
@@ -151,8 +84,7 @@ def _found(value) -> object:
     if isinstance(value, dict):
         return _Text(f"a mapping with keys {sorted(map(str, value))}")
     if isinstance(value, list):
-        return _Text(f"a list of {len(value)} items {value!r}" if len(repr(value)) < 80 else
-                     f"a list of {len(value)} items")
+        return _Text(f"a list of {len(value)} items {excerpt(value)}")
     if value is None:
         return _Text("null (an empty value)")
     return value
@@ -192,9 +124,9 @@ def _convert(value, tp, path: str, source: str):
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise ScenarioError(source, path, _describe(tp), _found(value))
-        if not math.isfinite(value):
-            raise ScenarioError(source, path, "a finite number", value)
-        return float(value)
+        if math.isnan(value):
+            raise ScenarioError(source, path, "a number", value)
+        return float(value)  # +-inf: left to the field's range (only full_well_e takes .inf)
     if tp is str:
         if not isinstance(value, str):
             raise ScenarioError(source, path, _describe(tp), _found(value))
@@ -228,10 +160,12 @@ def _build(cls, value, path: str, source: str):
     prefix = f"{path}." if path else ""
     for key in value:
         if key not in known:
-            close = difflib.get_close_matches(str(key), known, n=1, cutoff=0.5)
+            name = str(key)
+            close = difflib.get_close_matches(name, known, n=1, cutoff=0.5) if len(name) <= 100 else []
             hint = f" (did you mean {close[0]!r}?)" if close else ""
-            raise ScenarioError(source, f"{prefix}{key}", f"a known key of {cls.__name__}: {', '.join(known)}{hint}",
-                                _Text(f"unknown key {str(key)!r}"))
+            shown = excerpt(_Text(name), 40)  # one line, short: the key is input
+            raise ScenarioError(source, f"{prefix}{shown}", f"a known key of {cls.__name__}: {', '.join(known)}{hint}",
+                                _Text(f"unknown key {excerpt(name)}"))
     kwargs = {}
     for f in fields:
         key_path = f"{prefix}{f.name}"
@@ -240,9 +174,7 @@ def _build(cls, value, path: str, source: str):
                 raise ScenarioError(source, key_path, f"{_describe(hints[f.name])} (required)", _Text("missing"))
             continue
         v = _convert(value[f.name], hints[f.name], key_path, source)
-        rule = _RULES.get((cls, f.name))
-        if rule is not None and not rule[0](v):
-            raise ScenarioError(source, key_path, rule[1], value[f.name])
+        schema.check_value(cls, f.name, v, source, key_path)
         kwargs[f.name] = v
     _check_object(cls, kwargs, value, prefix, source)
     return cls(**kwargs)
@@ -284,32 +216,44 @@ def _check_object(cls, kw: dict, raw: dict, prefix: str, source: str) -> None:
                                 raw["count"])
 
 
-def _divides(rate_hz: float, physics_hz: float) -> bool:
-    ratio = physics_hz / rate_hz
-    return abs(ratio - round(ratio)) < 1e-9 * ratio and round(ratio) >= 1
+class _InputLimit(yaml.MarkedYAMLError):
+    """A document over one of the loader's bounds (depth, expanded node count)."""
+
+    def __init__(self, expected: str, found: str, mark):
+        super().__init__(problem=found, problem_mark=mark)
+        self.expected = expected
 
 
-def _check_scenario(sc: Scenario, source: str) -> None:
-    """Rules across the whole scenario: rates dividing the physics rate, times within the run."""
-    phys = sc.timing.physics_hz
-    for path, rate in (("timing.control_hz", sc.timing.control_hz), ("ego.imu.rate_hz", sc.ego.imu.rate_hz),
-                       ("ego.camera.rate_hz", sc.ego.camera.rate_hz)):
-        if not _divides(rate, phys):
-            raise ScenarioError(source, path, f"a rate that divides timing.physics_hz = {phys:g} Hz evenly "
-                                f"(e.g. {', '.join(f'{phys / n:g}' for n in (1, 2, 3, 5, 10, 50) if phys / n >= 1)})",
-                                rate)
-    for i, sp in enumerate(sc.ego.path):
-        if sp.t_s > sc.duration_s:
-            raise ScenarioError(source, f"ego.path[{i}].t_s", f"a time within duration_s ({sc.duration_s} s)", sp.t_s)
-    cam = sc.ego.camera
-    if cam.width_px * cam.height_px > MAX_WIDTH_PX * MAX_HEIGHT_PX:
-        raise ScenarioError(source, "ego.camera", f"at most {MAX_WIDTH_PX}x{MAX_HEIGHT_PX} pixels",
-                            _Text(f"{cam.width_px}x{cam.height_px}"))
+# YAML 1.2's number form with an exponent and no dot, or a dot and an exponent without a sign (1e9, 1.0e9, 2E-3),
+# which YAML 1.1 (PyYAML) reads as strings; the forms YAML 1.1 reads already are matched by its own resolver first.
+_EXPONENT_FLOAT = re.compile(r"^[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)[eE][-+]?[0-9]+$")
 
 
-class _UniqueKeySafeLoader(yaml.SafeLoader):
-    """yaml.SafeLoader (same safety: plain data only) that rejects a key given twice in one mapping, which
-    yaml.safe_load would silently resolve to the last value."""
+class _ScenarioYamlLoader(yaml.SafeLoader):
+    """yaml.SafeLoader (same safety: plain data only) that reads ``1e9`` as a number, rejects a key given twice in
+    one mapping (which yaml.safe_load would silently resolve to the last value), and refuses documents nested
+    deeper than MAX_YAML_DEPTH or holding more than MAX_YAML_NODES nodes with aliases expanded."""
+
+    def __init__(self, stream):
+        super().__init__(stream)
+        self._depth = 0
+
+    def compose_node(self, parent, index):
+        # Each level of nesting is one level of Python recursion here: bound it before Python's own limit.
+        self._depth += 1
+        try:
+            if self._depth > MAX_YAML_DEPTH:
+                raise _InputLimit(f"YAML nested at most {MAX_YAML_DEPTH} levels deep",
+                                  f"deeper nesting (more than {MAX_YAML_DEPTH} levels)", self.peek_event().start_mark)
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+    def get_single_node(self):
+        node = super().get_single_node()
+        if node is not None:
+            _check_expanded_size(node)
+        return node
 
     def construct_mapping(self, node, deep=False):
         seen: dict = {}
@@ -318,9 +262,51 @@ class _UniqueKeySafeLoader(yaml.SafeLoader):
             if isinstance(key, str) and key in seen:
                 raise yaml.constructor.ConstructorError(
                     f"in the mapping starting on line {node.start_mark.line + 1}", node.start_mark,
-                    f"key {key!r} given twice (first on line {seen[key] + 1})", key_node.start_mark)
+                    f"key {excerpt(key, 40)} given twice (first on line {seen[key] + 1})", key_node.start_mark)
             seen[key] = key_node.start_mark.line
         return super().construct_mapping(node, deep=deep)
+
+
+for _first in "-+.0123456789":
+    _ScenarioYamlLoader.add_implicit_resolver("tag:yaml.org,2002:float", _EXPONENT_FLOAT, [_first])
+
+
+def _check_expanded_size(root: yaml.Node) -> None:
+    """Raise _InputLimit when the document under ``root``, every alias expanded, has more than MAX_YAML_NODES nodes,
+    is nested deeper than MAX_YAML_DEPTH, or has an alias inside its own anchor. Aliases share nodes: each node is
+    measured once (its expanded size and height), so a bomb costs no more than its text."""
+    measured: dict[int, tuple[int, int]] = {}  # id(node) -> (expanded size, height)
+    open_ids: set[int] = set()
+
+    def too_deep(node: yaml.Node) -> _InputLimit:
+        return _InputLimit(f"YAML nested at most {MAX_YAML_DEPTH} levels deep (aliases expanded)",
+                           f"deeper nesting (more than {MAX_YAML_DEPTH} levels)", node.start_mark)
+
+    def measure(node: yaml.Node, depth: int) -> tuple[int, int]:
+        key = id(node)
+        if key in measured:
+            size, height = measured[key]
+            if depth + height - 1 > MAX_YAML_DEPTH:
+                raise too_deep(node)
+            return size, height
+        if key in open_ids:
+            raise _InputLimit("aliases that refer to an earlier, complete anchor", "an alias inside its own anchor",
+                              node.start_mark)
+        if depth > MAX_YAML_DEPTH:
+            raise too_deep(node)
+        children = (node.value if isinstance(node, yaml.SequenceNode) else
+                    [n for kv in node.value for n in kv] if isinstance(node, yaml.MappingNode) else [])
+        open_ids.add(key)
+        parts = [measure(child, depth + 1) for child in children]
+        open_ids.discard(key)
+        size = min(1 + sum(s for s, _ in parts), MAX_YAML_NODES + 1)  # capped: the sums stay small for a bomb
+        if size > MAX_YAML_NODES:
+            raise _InputLimit(f"a document of at most {MAX_YAML_NODES} YAML nodes (aliases expanded)",
+                              f"more than {MAX_YAML_NODES} nodes", node.start_mark)
+        measured[key] = (size, 1 + max((h for _, h in parts), default=0))
+        return measured[key]
+
+    measure(root, 1)
 
 
 # ------------------------------------------------------------------------------------------------ public API
@@ -337,21 +323,30 @@ def scenario_from_dict(data: object, source: str = "<dict>") -> Scenario:
         raise ScenarioError(source, "schema_version", f"{SCHEMA_VERSION} (the version this testbed reads)",
                             _found(version))
     sc = _build(Scenario, data, "", source)
-    _check_scenario(sc, source)
+    schema.check_scenario(sc, source)
     return dataclasses.replace(sc, source=source)
 
 
 def parse_scenario_text(text: str, source: str = "<string>", *, default_name: str = "") -> Scenario:
-    """Parse and validate YAML text. ``default_name`` is used when the document has no ``name``."""
+    """Parse and validate YAML text (at most MAX_SCENARIO_BYTES). ``default_name`` is used when the document has
+    no ``name``."""
+    n_bytes = len(text.encode("utf-8", errors="surrogatepass"))
+    if n_bytes > MAX_SCENARIO_BYTES:
+        raise ScenarioError(source, "(file)", f"a scenario of at most {MAX_SCENARIO_BYTES} bytes",
+                            _Text(f"{n_bytes} bytes"))
     try:
-        data = yaml.load(text, Loader=_UniqueKeySafeLoader)  # noqa: S506 (a SafeLoader subclass)
+        data = yaml.load(text, Loader=_ScenarioYamlLoader)  # noqa: S506 (a SafeLoader subclass)
+    except _InputLimit as e:
+        mark = e.problem_mark
+        raise ScenarioError(source, f"line {mark.line + 1}, column {mark.column + 1}", e.expected,
+                            _Text(e.problem)) from None
     except yaml.MarkedYAMLError as e:
         mark = e.problem_mark or e.context_mark
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "(YAML)"
-        problem = " ".join(str(x) for x in (e.context, e.problem) if x)
+        problem = excerpt(_Text(" ".join(str(x) for x in (e.context, e.problem) if x)), 160)
         raise ScenarioError(source, where, "valid YAML", _Text(f"a syntax error: {problem}")) from None
     except yaml.YAMLError as e:
-        raise ScenarioError(source, "(YAML)", "valid YAML", _Text(f"an error: {e}")) from None
+        raise ScenarioError(source, "(YAML)", "valid YAML", _Text(f"an error: {excerpt(_Text(e), 160)}")) from None
     if isinstance(data, dict) and "name" not in data and default_name:
         data = {**data, "name": default_name}
     return scenario_from_dict(data, source)
@@ -386,7 +381,12 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
                             f"existing YAML file{hint}",
                             _Text("a directory" if path.is_dir() else "no such file"))
     try:
-        text = path.read_text(encoding="utf-8")
+        with path.open("rb") as f:
+            raw = f.read(MAX_SCENARIO_BYTES + 1)  # never more: the size is checked before anything is parsed
+        if len(raw) > MAX_SCENARIO_BYTES:
+            raise ScenarioError(str(path), "(file)", f"a scenario file of at most {MAX_SCENARIO_BYTES} bytes",
+                                _Text(f"{path.stat().st_size} bytes"))
+        text = raw.decode("utf-8")
     except (OSError, UnicodeDecodeError) as e:
         raise ScenarioError(str(path), "(file)", "a readable UTF-8 text file", _Text(str(e))) from None
     return parse_scenario_text(text, str(path), default_name=path.stem)
@@ -409,6 +409,5 @@ def override_duration(scenario: Scenario, seconds: float | None) -> Scenario:
     """A copy of ``scenario`` that runs ``seconds`` long (None: unchanged). Raises ScenarioError when out of range."""
     if seconds is None:
         return scenario
-    if not (isinstance(seconds, int | float) and 0 < seconds <= 3600):
-        raise ScenarioError("--seconds", "duration_s", "a duration in (0, 3600] s", seconds)
+    schema.check_value(Scenario, "duration_s", seconds, "--seconds", "duration_s")
     return dataclasses.replace(scenario, duration_s=float(seconds))

@@ -84,7 +84,7 @@ import cv2
 import numba
 import numpy as np
 
-from scenarios.schema import CameraModelConfig
+from scenarios.schema import CameraModelConfig, check_fields
 
 #: Bits per normal deviate (an index into the inverse-CDF table; four deviates per 64-bit random word).
 NORMAL_TABLE_BITS = 14
@@ -174,19 +174,11 @@ def motion_blur_kernel(blur_px: tuple[float, float]) -> np.ndarray:
     return (kernel / kernel.sum()).astype(np.float32)
 
 
-def validate_config(config: CameraModelConfig) -> None:
-    """Raise ValueError naming the field, the expected and the found value for a config this model cannot run."""
-    checks = [
-        ("psf_sigma_px", config.psf_sigma_px >= 0.0 and math.isfinite(config.psf_sigma_px), ">= 0"),
-        ("read_noise_dn", config.read_noise_dn >= 0.0 and math.isfinite(config.read_noise_dn), ">= 0"),
-        ("full_well_e", config.full_well_e > 0.0, "> 0 (inf: no shot noise)"),
-        ("gain", config.gain > 0.0 and math.isfinite(config.gain), "> 0"),
-        ("exposure_s", config.exposure_s >= 0.0 and math.isfinite(config.exposure_s), ">= 0"),
-        ("supersample", isinstance(config.supersample, int) and 1 <= config.supersample <= 8, "an integer 1..8"),
-    ]
-    for name, ok, expected in checks:
-        if not ok:
-            raise ValueError(f"CameraModelConfig.{name}: expected {expected}, found {getattr(config, name)!r}")
+def validate_config(config: CameraModelConfig, source: str = "CameraModel") -> None:
+    """Raise ScenarioError (a ValueError) naming ``source``, the field (``CameraModelConfig.<name>``), the expected
+    and the found value for a config out of the schema's ranges (``scenarios.schema.RULES``, which the loader
+    applies too; ``full_well_e`` may be inf: no shot noise)."""
+    check_fields(config, source, prefix="CameraModelConfig.")
 
 
 class CameraModel:

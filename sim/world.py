@@ -29,7 +29,7 @@ import numpy as np
 
 from detector.errors import ScenarioError
 from detector.types import IntruderKind
-from scenarios.schema import CameraConfig, IntruderSpec, Scenario, StructuresConfig
+from scenarios.schema import CameraConfig, IntruderSpec, Scenario, StructuresConfig, check_rates
 from sim.models import QUADROTOR, UAV_INTRUDER, bird_params
 from sim.trajectories import IntruderMember, NominalPath, build_trajectories
 
@@ -628,25 +628,6 @@ def _add_bird_intruder(spec: mujoco.MjSpec, object_id: int, ispec: IntruderSpec,
                       pos=[0, sgn * half_span / 2, 0], rgba=wing_rgba, **_NOCOLLIDE)
         motions.append((wing.name + "_hinge", bias, amp, 2 * np.pi * flap_hz, phase, 0.0))
     return root
-
-
-def check_rates(scenario: Scenario) -> dict[str, int]:
-    """Steps of physics per control, IMU and camera tick (keys: the rates' key paths). Raises ScenarioError (a
-    ValueError) naming the rate and the physics rate when one does not divide ``timing.physics_hz``."""
-    physics_hz = float(scenario.timing.physics_hz)
-    where = scenario.source or f"<scenario {scenario.name}>"
-    if not physics_hz > 0:
-        raise ScenarioError(where, "timing.physics_hz", "a rate > 0 Hz", physics_hz)
-    out = {}
-    for key, rate in (("timing.control_hz", scenario.timing.control_hz),
-                      ("ego.imu.rate_hz", scenario.ego.imu.rate_hz),
-                      ("ego.camera.rate_hz", scenario.ego.camera.rate_hz)):
-        ratio = physics_hz / float(rate) if rate > 0 else float("nan")
-        if not (ratio >= 1 and abs(ratio - round(ratio)) < 1e-9 * max(ratio, 1)):
-            raise ScenarioError(where, key, f"a rate that divides timing.physics_hz = {physics_hz:g} Hz "
-                                f"(physics steps per tick {ratio:.6g} is not a whole number)", rate)
-        out[key] = int(round(ratio))
-    return out
 
 
 def build_world(scenario: Scenario, seed: int | None = None) -> World:

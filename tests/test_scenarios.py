@@ -147,6 +147,29 @@ CASES = [
     ("path_not_starting_at_zero",
      lambda b: _set(b, ["ego", "path", 0, "t_s"], 1.0),
      "ego.path[0].t_s", ["0"], ["1.0"]),
+    # every number has an upper bound, positions stay over the ground and under a ceiling (z up)
+    ("ego_start_far_up",
+     lambda b: _set(b, ["ego"], {**b["ego"], "start_position_m": [0.0, 0.0, 1e9]}),
+     "ego.start_position_m", ["z in 0.5..1000 m"], ["1000000000.0"]),
+    ("t_cpa_huge",
+     lambda b: _set(b, ["intruders", 1, "trajectory", "encounter", "t_cpa_s"], 1.0e308),
+     "intruders[1].trajectory.encounter.t_cpa_s", ["0..3600 s"], ["1e+308"]),
+    ("intruder_below_ground",
+     lambda b: _set(b, ["intruders", 1, "trajectory", "encounter", "vertical_offset_m"], -150.0),
+     "intruders[1].trajectory.encounter.vertical_offset_m", ["altitude in 0..1000 m", "z = -30"], ["-150.0"]),
+    ("waypoint_below_ground",
+     lambda b: _set(b, ["intruders"], [{"kind": "uav", "trajectory": {"type": "waypoints", "waypoints": [
+         {"t_s": 0.0, "position_m": [40.0, 0.0, -5.0]}, {"t_s": 9.0, "position_m": [40.0, 5.0, 100.0]}]}}]),
+     "intruders[0].trajectory.waypoints[0].position_m", ["z in 0..1000 m", "ground is z = 0"], ["-5.0"]),
+    ("ego_flies_into_the_ground",
+     lambda b: _set(b, ["ego", "path"], [{"t_s": 0.0, "velocity_mps": [5.0, 0.0, -15.0]}]),
+     "ego.path[0].velocity_mps", ["nominal altitude in 0.5..1000 m"], ["-15.0"]),
+    ("imu_rate_huge",
+     lambda b: _set(b, ["ego"], {**b["ego"], "imu": {"rate_hz": 1.5e6}}),
+     "ego.imu.rate_hz", ["10..10000 Hz"], ["1500000.0"]),
+    ("supersample_beyond_camera_range",
+     lambda b: _set(b, ["ego"], {**b["ego"], "camera": {"model": {"supersample": 8}}}),
+     "ego.camera.model.supersample", ["1..4"], ["8"]),
 ]
 
 
@@ -220,3 +243,70 @@ def test_cli_exits_2_with_one_message_and_no_traceback(tmp_path):
     assert len(lines) == 1, proc.stderr
     assert str(p) in lines[0] and "intruders[1].trajectory.encounter.speed_mps" in lines[0]
     assert not (tmp_path / "rec").exists(), "nothing is written for an invalid scenario"
+
+
+# ------------------------------------------------------------------------------------------------ input bounds
+def _one_line_error(text: str, tmp_path: Path) -> ScenarioError:
+    p = _write(tmp_path, text)
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(str(p))
+    msg = str(info.value)
+    assert "\n" not in msg and msg.startswith(f"{p}: "), msg
+    return info.value
+
+
+def test_exponent_form_is_a_number(tmp_path):
+    """YAML 1.1 reads 1e9 as a string; the loader reads the YAML 1.2 form, so it is a number with a range."""
+    base = _base()
+    base["ego"]["camera"] = {"model": {"exposure_s": "2e-3", "full_well_e": "6E3"}}
+    text = yaml.safe_dump(base, sort_keys=False).replace("'2e-3'", "2e-3").replace("'6E3'", "6E3")
+    sc = load_scenario(_write(tmp_path, text))
+    assert sc.ego.camera.model.exposure_s == 2e-3 and sc.ego.camera.model.full_well_e == 6000.0
+    e = _one_line_error(text.replace("duration_s: 10.0", "duration_s: 1e308"), tmp_path)
+    assert e.key_path == "duration_s" and "0.001..3600 s" in e.expected and str(e).endswith("found 1e+308")
+    # a string that only looks like one stays a string
+    assert scenario_from_dict({**_base(), "name": "1e9x"}).name == "1e9x"
+
+
+def test_deep_nesting_is_one_error_not_a_recursion_error(tmp_path):
+    e = _one_line_error("schema_version: 1\nduration_s: 5\na: " + "[" * 5000 + "]" * 5000 + "\n", tmp_path)
+    assert e.key_path.startswith("line 3, column ") and "nested at most 32 levels" in e.expected
+
+
+def test_alias_bomb_is_refused_before_it_is_expanded(tmp_path):
+    levels = ["a0: &a0 [x, x, x, x, x, x, x, x, x, x]"]
+    levels += [f"a{i}: &a{i} [{', '.join([f'*a{i - 1}'] * 10)}]" for i in range(1, 7)]  # 10**7 leaves
+    e = _one_line_error("schema_version: 1\nduration_s: 5\n" + "\n".join(levels) + "\nname: *a6\n", tmp_path)
+    assert "at most 100000 YAML nodes" in e.expected and len(str(e)) < 400
+    e = _one_line_error("schema_version: 1\nduration_s: 5\nname: &r [1, *r]\n", tmp_path)
+    assert "alias inside its own anchor" in str(e)
+    # nesting built from aliases, each anchor shallow: deep once expanded
+    chain = ["b0: &b0 [[[[x]]]]"] + [f"b{i}: &b{i} [[[[*b{i - 1}]]]]" for i in range(1, 20)]
+    e = _one_line_error("schema_version: 1\nduration_s: 5\n" + "\n".join(chain) + "\n", tmp_path)
+    assert "nested at most 32 levels deep (aliases expanded)" in e.expected
+
+
+def test_input_is_size_limited_before_parsing(tmp_path):
+    from scenarios.loader import MAX_SCENARIO_BYTES, parse_scenario_text
+
+    text = "schema_version: 1\nduration_s: 5\n# " + "x" * MAX_SCENARIO_BYTES + "\n"
+    e = _one_line_error(text, tmp_path)
+    assert e.key_path == "(file)" and f"at most {MAX_SCENARIO_BYTES} bytes" in e.expected and len(str(e)) < 400
+    with pytest.raises(ScenarioError, match=f"at most {MAX_SCENARIO_BYTES} bytes"):
+        parse_scenario_text(text)
+
+
+def test_error_quotes_a_short_one_line_excerpt(tmp_path):
+    from detector.errors import EXCERPT_CHARS
+
+    # a large file that is one scalar (not a mapping), a long string where a number belongs
+    e = _one_line_error("y" * 500_000 + "\n", tmp_path)
+    assert e.key_path == "(top level)" and len(str(e)) < len(str(e.source)) + 200
+    e = _one_line_error(f"schema_version: 1\nduration_s: '{'9' * 5000}'\n", tmp_path)
+    found = str(e).rpartition(", found ")[2]
+    assert len(found) <= EXCERPT_CHARS and found.startswith("'999")
+    # a key and a parser message with newlines or control characters stay on one line, escaped
+    e = _one_line_error('schema_version: 1\nduration_s: 5\n"ego\\nx": 1\n', tmp_path)
+    assert e.key_path == "ego\\nx"
+    e = _one_line_error("schema_version: 1\nduration_s: 5\nname: a\x01b\n", tmp_path)  # PyYAML: 2 lines
+    assert e.expected == "valid YAML" and "unacceptable character #x0001" in str(e)
