@@ -162,7 +162,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point; returns (and, as a console script, exits with) the command's exit code."""
+    """Entry point; returns (and, as a console script, exits with) the command's exit code.
+
+    A ``UavtbError`` (a user error) is one line on stderr, exit code 2; Ctrl-C exits 130. Any other exception is a
+    bug: one line ``uavtb: internal error while <command> <input>: <type>: <message> (full traceback: <file>)``,
+    exit code 1, with the traceback written to a new file in ``$UAVTB_LOG_DIR`` (default: the system temp dir).
+    """
+    args = None
     try:
         parser = build_parser()
         args = parser.parse_args(argv)
@@ -174,6 +180,37 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("uavtb: interrupted", file=sys.stderr)
         return 130
+    except Exception as e:  # not a user error but a bug: one line here, the traceback kept in a file
+        import os
+        import tempfile
+        import traceback
+
+        from detector.errors import Described, excerpt
+
+        command = getattr(args, "command", None)
+        inputs: list[str] = []
+        if command is not None:
+            try:  # the chosen subcommand's positional arguments (the scenario, the recordings, ...)
+                sub = parser._subparsers._group_actions[0].choices[command]
+                for action in sub._get_positional_actions():
+                    value = getattr(args, action.dest, None)
+                    inputs += [str(v) for v in (value if isinstance(value, list) else [value]) if v is not None]
+            except (AttributeError, KeyError, IndexError):
+                pass
+        what = excerpt(Described(" ".join([command or "starting uavtb", *inputs])), 400)
+        log_dir = os.environ.get("UAVTB_LOG_DIR") or tempfile.gettempdir()
+        try:
+            os.makedirs(log_dir, exist_ok=True)
+            fd, log_path = tempfile.mkstemp(prefix="uavtb-traceback-", suffix=".txt", dir=log_dir)
+            with os.fdopen(fd, "w", encoding="utf-8") as f:
+                f.write(f"uavtb {' '.join(sys.argv[1:] if argv is None else argv)}\n")
+                f.write("".join(traceback.format_exception(e)))
+            where = f"full traceback: {log_path}"
+        except OSError as log_error:
+            where = f"traceback not written: {excerpt(Described(str(log_error)))}"
+        message = excerpt(Described(str(e)), 200)
+        print(f"uavtb: internal error while {what}: {type(e).__name__}: {message} ({where})", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":
