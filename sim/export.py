@@ -131,6 +131,15 @@ def verify_video(path: Path) -> int:
     return n
 
 
+def open_mp4_writer(path: Path, fps: float, size_wh: tuple[int, int]) -> cv2.VideoWriter:
+    """An OpenCV MP4 writer ('mp4v', the codec every OpenCV build here has) for BGR frames of ``size_wh`` =
+    (width, height) pixels at ``fps`` frames per second. Raises VideoWriteError when none can be opened."""
+    video = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), float(fps), tuple(int(x) for x in size_wh))
+    if not video.isOpened():
+        raise VideoWriteError(f"{path}: expected an MP4 writer (OpenCV 'mp4v'), found none available")
+    return video
+
+
 def _progress(total: int, desc: str, enabled: bool):
     from tqdm import tqdm
 
@@ -175,11 +184,8 @@ def run_and_write(
             vdir.mkdir(parents=True, exist_ok=True)
             video_path = vdir / f"{sc.name}.mp4"
             sheet_path = vdir / f"{sc.name}_contact.png"
-            size = (sim.intrinsics.width_px, sim.intrinsics.height_px)
-            video = cv2.VideoWriter(str(video_path), cv2.VideoWriter_fourcc(*"mp4v"), float(sc.ego.camera.rate_hz),
-                                    size)
-            if not video.isOpened():
-                raise VideoWriteError(f"{video_path}: expected an MP4 writer (OpenCV 'mp4v'), found none available")
+            video = open_mp4_writer(video_path, float(sc.ego.camera.rate_hz),
+                                    (sim.intrinsics.width_px, sim.intrinsics.height_px))
         try:
             with _progress(n, f"{sc.name}", progress) as bar:
                 for _ in range(n):
