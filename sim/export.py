@@ -73,8 +73,10 @@ def rotation_body_from_cam(ego_quat_wxyz: np.ndarray, rotation_world_from_cam: n
     return r
 
 
-def annotate(frame: CameraFrame) -> np.ndarray:
-    """BGR image (H, W, 3) uint8 of the frame with its ground-truth boxes, labelled with kind, id and range."""
+def annotate(frame: CameraFrame, label_offset_px: int = 0) -> np.ndarray:
+    """BGR image (H, W, 3) uint8 of the frame with its ground-truth boxes, labelled with kind, id and range.
+    ``label_offset_px`` moves each label that many pixels further from its box (clear of outlines drawn around
+    it, as in the closed loop's video)."""
     if frame.rgb is not None:
         img = cv2.cvtColor(frame.rgb, cv2.COLOR_RGB2BGR)
     else:
@@ -89,7 +91,8 @@ def annotate(frame: CameraFrame) -> np.ndarray:
         pad_y = max(0, (12 - b.height_px) // 2)
         cv2.rectangle(img, (b.x0 - pad_x - 1, b.y0 - pad_y - 1), (b.x1 + pad_x + 1, b.y1 + pad_y + 1), colour, 1)
         label = f"{obj.kind.value}#{obj.object_id} {obj.range_m:.0f} m"
-        ty = b.y0 - pad_y - 4 if b.y0 - pad_y - 4 > 10 else b.y1 + pad_y + 12
+        above = b.y0 - pad_y - 4 - label_offset_px
+        ty = above if above > 10 else b.y1 + pad_y + 12 + label_offset_px
         cv2.putText(img, label, (max(0, b.x0 - pad_x), ty), cv2.FONT_HERSHEY_SIMPLEX, scale, colour, 1, cv2.LINE_AA)
     cv2.putText(img, f"t={frame.t_s:5.2f} s  #{frame.index}", (6, h - 8), cv2.FONT_HERSHEY_SIMPLEX, scale,
                 (255, 255, 255), 1, cv2.LINE_AA)

@@ -19,7 +19,7 @@ from detector.types import (
     GroundTruthObject,
     IntruderKind,
 )
-from sim.export import _KIND_COLOUR_BGR
+from sim.export import _KIND_COLOUR_BGR, annotate
 from sim.loop import report
 from sim.loop.types import Alert, EgoEstimate, LoopFrame, Track, TrackStatus
 from sim.types import EgoState, IntruderState, MissionReference, SimStep, VelocityCommand
@@ -318,3 +318,18 @@ def test_summary_table_aligns_columns():
     assert [line[start:].split()[0] for line in lines[2:]] == ["confirmed", "tentative", "-"]
     with pytest.raises(report.ReportError, match="columns"):
         report.summary_table(rows, [("a", 1)])
+
+
+def test_truth_labels_move_clear_of_the_outlines():
+    cam = make_frame(0).step.frame
+    colour = np.array(_KIND_COLOUR_BGR[IntruderKind.UAV])
+
+    def label_rows(img):
+        band = img[BOX.y0 - 30:BOX.y0 - 2, BOX.x0:BOX.x1 + 40]
+        return np.flatnonzero(np.all(band == colour, axis=2).any(axis=1)) + BOX.y0 - 30
+
+    rows = label_rows(annotate(cam))
+    moved = label_rows(annotate(cam, label_offset_px=report.THREAT_MARGIN_PX + 1))
+    assert rows.size and moved.size
+    assert rows.max() > BOX.y0 - report.THREAT_MARGIN_PX - 2  # by default the label sits where the outlines go
+    assert moved.max() < BOX.y0 - report.THREAT_MARGIN_PX - 1  # moved: above the outermost outline

@@ -318,6 +318,9 @@ def annotate_loop_frame(frame: LoopFrame, title: str = "") -> np.ndarray:
     cam = frame.step.frame
     h, w = img.shape[:2]
     scale = max(0.35, w / 1600.0)  # as sim.export.annotate
+    mask = frame.detections.mask
+    if mask.shape == (h, w):  # first: the outlines and the ground truth stay visible over it
+        _draw_mask_inset(img, mask, scale)
     for b in frame.detections.boxes:
         cv2.rectangle(img, *_outline(b, DETECTION_MARGIN_PX), DETECTION_BGR, 1)
     threat_tracks = set(frame.alert.track_ids) if frame.alert is not None else set()
@@ -345,10 +348,8 @@ def annotate_loop_frame(frame: LoopFrame, title: str = "") -> np.ndarray:
         if o.object_id in threat_objects:
             cv2.rectangle(img, *_outline(o.box, THREAT_MARGIN_PX), THREAT_BGR, 2)
     # the ground truth last (sim.export.annotate: boxes, labels, time), so its labels stay on top of the outlines
-    img = annotate(dataclasses.replace(cam, rgb=cv2.cvtColor(img, cv2.COLOR_BGR2RGB)))
-    mask = frame.detections.mask
-    if mask.shape == (h, w):
-        _draw_mask_inset(img, mask, scale)
+    img = annotate(dataclasses.replace(cam, rgb=cv2.cvtColor(img, cv2.COLOR_BGR2RGB)),
+                   label_offset_px=THREAT_MARGIN_PX + 1)
     lines: list[tuple[str, tuple[int, int, int]]] = []
     if title:
         lines.append((title, TEXT_BGR))
