@@ -279,6 +279,13 @@ def test_each_plot_writes_a_png(tmp_path):
     assert _png_ok(report.plot_separation(traces, bands, tmp_path / "separation.png"))
     assert _png_ok(report.plot_timeline(equipped, tmp_path / "timeline.png"))
     assert _png_ok(report.plot_paths(traces, tmp_path / "paths.png"))
+    # a run with no intruder (false alerts only) still gets its plots
+    empty = [dataclasses.replace(f, step=dataclasses.replace(f.step, intruders=(), frame=dataclasses.replace(
+        f.step.frame, objects=()))) for f in unequipped]
+    assert report.intruder_timelines(empty) == {}
+    assert _png_ok(report.plot_separation({"equipped": empty}, bands, tmp_path / "separation_empty.png"))
+    assert _png_ok(report.plot_timeline(empty, tmp_path / "timeline_empty.png"))
+    assert _png_ok(report.plot_paths({"equipped": empty}, tmp_path / "paths_empty.png"))
 
 
 def test_plots_reject_an_empty_trace(tmp_path):

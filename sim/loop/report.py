@@ -24,6 +24,7 @@ from __future__ import annotations
 import dataclasses
 import enum
 import math
+import numbers
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -377,7 +378,7 @@ class AnnotatedVideoWriter:
     """
 
     def __init__(self, path: Path, fps: float, title: str = ""):
-        if not (isinstance(fps, (int, float)) and math.isfinite(fps) and fps > 0):
+        if not (isinstance(fps, numbers.Real) and math.isfinite(fps) and fps > 0):
             raise ReportError(f"AnnotatedVideoWriter: fps: expected a positive number, found {fps!r}")
         self.path = Path(path)
         self.fps = float(fps)
@@ -517,7 +518,7 @@ def plot_separation(traces: Mapping[str, Sequence[LoopFrame]], bands: Sequence[t
     """
     _check_traces("plot_separation: traces", traces)
     for b in bands:
-        if len(b) != 3 or not all(isinstance(x, (int, float)) and x > 0 for x in b[1:]):
+        if len(b) != 3 or not all(isinstance(x, numbers.Real) and x > 0 for x in b[1:]):
             raise ReportError(f"plot_separation: bands: expected (name, horizontal_m > 0, vertical_m > 0), "
                               f"found {b!r}")
     bands = sorted(bands, key=lambda b: (b[1], b[2]))
@@ -532,6 +533,7 @@ def plot_separation(traces: Mapping[str, Sequence[LoopFrame]], bands: Sequence[t
         ax_hv.add_patch(Rectangle((0.0, 0.0), h_m, v_m, facecolor=band_colour[name], alpha=0.2,
                                   edgecolor=band_colour[name], lw=1.5, label=f"{name}: {h_m:g} m x {v_m:g} m"))
     d_min = math.inf
+    entered_any = False
     for r, (label, by_id) in enumerate(series.items()):
         ls = _RUN_STYLES[r % len(_RUN_STYLES)]
         for oid, s in by_id.items():
@@ -548,19 +550,30 @@ def plot_separation(traces: Mapping[str, Sequence[LoopFrame]], bands: Sequence[t
                 if entered.size:
                     j = entered[0]
                     ax_t.plot(s.t_s[j], d[j], "v", color=band_colour[bname], mec="black", ms=8)
+                    entered_any = True
             ax_hv.plot(s.horizontal_m, s.vertical_m, ls=ls, color=c, lw=1.5, label=name)
             ax_hv.plot(s.horizontal_m[k], s.vertical_m[k], "o", color=c, ms=6)
-    if bands:
+    if entered_any:
         ax_t.plot([], [], "v", color="white", mec="black", ms=8, label="first entry into a volume")
     ax_t.set_yscale("log")
     _plain_log_ticks(ax_t.yaxis)
     low = min([d_min] + [b[1] for b in bands])
+    low = low if math.isfinite(low) else 1.0
+    t_all = np.concatenate([[f.t_s for f in tr] for tr in traces.values()])
+    ax_t.set_xlim(float(t_all.min()), float(t_all.max()) + 1e-6)
+    if not ids:
+        for ax in (ax_t, ax_hv):
+            ax.text(0.5, 0.5, "no intruders in this run", transform=ax.transAxes, ha="center", va="center")
+        ax_t.set_ylim(top=max([100.0] + [2.0 * b[1] for b in bands]))
+        ax_hv.set_xlim(right=max([100.0] + [2.0 * b[1] for b in bands]))
+        ax_hv.set_ylim(top=max([30.0] + [2.0 * b[2] for b in bands]))
     ax_t.set_ylim(bottom=max(0.1, 0.5 * low))
     ax_t.set_xlabel("time (s)")
     ax_t.set_ylabel("3-D separation, centre to centre (m)")
     ax_t.set_title("Separation from the ego (closest approach: dot)")
     ax_t.grid(True, which="both", alpha=0.3)
-    ax_t.legend(fontsize=8, loc="best")
+    if ax_t.get_legend_handles_labels()[0]:
+        ax_t.legend(fontsize=8, loc="best")
     # symlog: linear below 1 m (a vertical separation of 0 is common), logarithmic above
     ax_hv.set_xscale("symlog", linthresh=1.0)
     ax_hv.set_yscale("symlog", linthresh=1.0)
@@ -572,7 +585,8 @@ def plot_separation(traces: Mapping[str, Sequence[LoopFrame]], bands: Sequence[t
     ax_hv.set_ylabel("vertical separation (m)")
     ax_hv.set_title("Horizontal vs vertical separation: inside a rectangle = inside that volume")
     ax_hv.grid(True, which="both", alpha=0.3)
-    ax_hv.legend(fontsize=8, loc="best")
+    if ax_hv.get_legend_handles_labels()[0]:
+        ax_hv.legend(fontsize=8, loc="best")
     return _save(fig, path)
 
 
@@ -619,7 +633,7 @@ def plot_timeline(trace: Sequence[LoopFrame], path: Path) -> Path:
         if k < len(lines) - 1:
             ax.axhline(y + 0.5, color="black", lw=0.5)
     if not lines:
-        ax.text(0.5, 0.5, "no intruders in this run", transform=ax.transAxes, ha="center", va="center")
+        ax.text(0.5, 0.05, "no intruders in this run", transform=ax.transAxes, ha="center", va="bottom")
     ax.set_yticks(ticks, tick_labels)
     ax.set_ylim(y + 0.6, -0.6)  # the first row on top
     ax.set_xlim(float(t[0]), float(t[-1] + dt))
