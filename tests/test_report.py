@@ -340,3 +340,10 @@ def test_truth_labels_move_clear_of_the_outlines():
     assert rows.size and moved.size
     assert rows.max() > BOX.y0 - report.THREAT_MARGIN_PX - 2  # by default the label sits where the outlines go
     assert moved.max() < BOX.y0 - report.THREAT_MARGIN_PX - 1  # moved: above the outermost outline
+
+
+def test_an_error_inside_the_with_block_is_not_masked_by_the_video(tmp_path):
+    with pytest.raises(KeyError, match="runner failed"):
+        with report.AnnotatedVideoWriter(tmp_path / "x.mp4", FPS) as writer:
+            raise KeyError("runner failed")  # before any frame: close() would raise VideoWriteError
+    assert writer.n_frames == 0

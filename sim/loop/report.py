@@ -432,52 +432,74 @@ class AnnotatedVideoWriter:
         return n
 
 
-def _read_frames(path: Path) -> tuple[list[np.ndarray], float]:
-    cap = cv2.VideoCapture(str(path))
-    try:
-        if not cap.isOpened():
+class _HeldVideo:
+    """Frames of an MP4 one at a time (a run's video does not fit in memory as a list); after the last frame it
+    keeps returning the last one (``done`` then True)."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        self._cap = cv2.VideoCapture(str(path))
+        if not self._cap.isOpened():
             raise VideoWriteError(f"{path}: expected a playable MP4, found a file OpenCV cannot open")
-        fps = float(cap.get(cv2.CAP_PROP_FPS))
-        frames = []
-        while True:
-            ok, img = cap.read()
-            if not ok:
-                break
-            frames.append(img)
-    finally:
-        cap.release()
-    if not frames:
-        raise VideoWriteError(f"{path}: expected at least one decodable frame, found none")
-    return frames, fps
+        self.fps = float(self._cap.get(cv2.CAP_PROP_FPS))
+        ok, self.frame = self._cap.read()
+        if not ok:
+            self.close()
+            raise VideoWriteError(f"{path}: expected at least one decodable frame, found none")
+        self.done = False
+
+    def advance(self) -> None:
+        if not self.done:
+            ok, img = self._cap.read()
+            if ok:
+                self.frame = img
+            else:
+                self.done = True
+
+    def close(self) -> None:
+        self._cap.release()
 
 
 def side_by_side(left: Path, right: Path, out: Path, labels: tuple[str, str] = ("unequipped", "equipped")) -> int:
     """Write ``out``: the videos ``left`` and ``right`` next to each other, frame by frame, each under a
     ``BANNER_PX`` label strip (``labels``); the shorter is padded with its last frame, a lower one with black
-    below. Size: (w_left + w_right) × (max height + ``BANNER_PX``); frame rate: the left video's. Returns the
-    number of frames written (verified by reading ``out`` back)."""
-    (a, fps), (b, _) = _read_frames(Path(left)), _read_frames(Path(right))
-    if not (math.isfinite(fps) and fps > 0):
-        raise VideoWriteError(f"{left}: expected a positive frame rate, found {fps!r}")
-    (ha, wa), (hb, wb) = a[0].shape[:2], b[0].shape[:2]
-    height = max(ha, hb) + BANNER_PX
-    n = max(len(a), len(b))
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    canvas = np.zeros((height, wa + wb, 3), np.uint8)
-    scale = max(0.45, (wa + wb) / 2400.0)
-    for x0, w, text in ((0, wa, labels[0]), (wa, wb, labels[1])):
-        (tw, th), _ = cv2.getTextSize(text, _FONT, scale, 1)
-        cv2.putText(canvas, text, (x0 + max(4, (w - tw) // 2), (BANNER_PX + th) // 2), _FONT, scale, TEXT_BGR, 1,
-                    cv2.LINE_AA)
-    video = open_mp4_writer(out, fps, (wa + wb, height))
+    below. Size: (w_left + w_right) × (max height + ``BANNER_PX``); frame rate: the left video's. Streams both
+    inputs (a frame of each in memory). Returns the number of frames written (verified by reading ``out``
+    back)."""
+    a = _HeldVideo(Path(left))
     try:
-        for i in range(n):
-            canvas[BANNER_PX:BANNER_PX + ha, :wa] = a[min(i, len(a) - 1)]
-            canvas[BANNER_PX:BANNER_PX + hb, wa:] = b[min(i, len(b) - 1)]
-            video.write(canvas)
+        b = _HeldVideo(Path(right))
+    except VideoWriteError:
+        a.close()
+        raise
+    out = Path(out)
+    try:
+        if not (math.isfinite(a.fps) and a.fps > 0):
+            raise VideoWriteError(f"{left}: expected a positive frame rate, found {a.fps!r}")
+        (ha, wa), (hb, wb) = a.frame.shape[:2], b.frame.shape[:2]
+        height = max(ha, hb) + BANNER_PX
+        out.parent.mkdir(parents=True, exist_ok=True)
+        canvas = np.zeros((height, wa + wb, 3), np.uint8)
+        scale = max(0.45, (wa + wb) / 2400.0)
+        for x0, w, text in ((0, wa, labels[0]), (wa, wb, labels[1])):
+            (tw, th), _ = cv2.getTextSize(text, _FONT, scale, 1)
+            cv2.putText(canvas, text, (x0 + max(4, (w - tw) // 2), (BANNER_PX + th) // 2), _FONT, scale, TEXT_BGR,
+                        1, cv2.LINE_AA)
+        video = open_mp4_writer(out, a.fps, (wa + wb, height))
+        n = 0
+        try:
+            while not (a.done and b.done):
+                canvas[BANNER_PX:BANNER_PX + ha, :wa] = a.frame
+                canvas[BANNER_PX:BANNER_PX + hb, wa:] = b.frame
+                video.write(canvas)
+                n += 1
+                a.advance()
+                b.advance()
+        finally:
+            video.release()
     finally:
-        video.release()
+        a.close()
+        b.close()
     got = verify_video(out)
     if got != n:
         raise VideoWriteError(f"{out}: expected {n} frames to read back, found {got}")
