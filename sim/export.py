@@ -73,8 +73,10 @@ def rotation_body_from_cam(ego_quat_wxyz: np.ndarray, rotation_world_from_cam: n
     return r
 
 
-def annotate(frame: CameraFrame) -> np.ndarray:
-    """BGR image (H, W, 3) uint8 of the frame with its ground-truth boxes, labelled with kind, id and range."""
+def annotate(frame: CameraFrame, label_offset_px: int = 0) -> np.ndarray:
+    """BGR image (H, W, 3) uint8 of the frame with its ground-truth boxes, labelled with kind, id and range.
+    ``label_offset_px`` moves each label that many pixels further from its box (clear of outlines drawn around
+    it, as in the closed loop's video)."""
     if frame.rgb is not None:
         img = cv2.cvtColor(frame.rgb, cv2.COLOR_RGB2BGR)
     else:
@@ -89,7 +91,8 @@ def annotate(frame: CameraFrame) -> np.ndarray:
         pad_y = max(0, (12 - b.height_px) // 2)
         cv2.rectangle(img, (b.x0 - pad_x - 1, b.y0 - pad_y - 1), (b.x1 + pad_x + 1, b.y1 + pad_y + 1), colour, 1)
         label = f"{obj.kind.value}#{obj.object_id} {obj.range_m:.0f} m"
-        ty = b.y0 - pad_y - 4 if b.y0 - pad_y - 4 > 10 else b.y1 + pad_y + 12
+        above = b.y0 - pad_y - 4 - label_offset_px
+        ty = above if above > 10 else b.y1 + pad_y + 12 + label_offset_px
         cv2.putText(img, label, (max(0, b.x0 - pad_x), ty), cv2.FONT_HERSHEY_SIMPLEX, scale, colour, 1, cv2.LINE_AA)
     cv2.putText(img, f"t={frame.t_s:5.2f} s  #{frame.index}", (6, h - 8), cv2.FONT_HERSHEY_SIMPLEX, scale,
                 (255, 255, 255), 1, cv2.LINE_AA)
@@ -129,6 +132,15 @@ def verify_video(path: Path) -> int:
     if n == 0:
         raise VideoWriteError(f"{path}: expected at least one decodable frame, found none")
     return n
+
+
+def open_mp4_writer(path: Path, fps: float, size_wh: tuple[int, int]) -> cv2.VideoWriter:
+    """An OpenCV MP4 writer ('mp4v', the codec every OpenCV build here has) for BGR frames of ``size_wh`` =
+    (width, height) pixels at ``fps`` frames per second. Raises VideoWriteError when none can be opened."""
+    video = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), float(fps), tuple(int(x) for x in size_wh))
+    if not video.isOpened():
+        raise VideoWriteError(f"{path}: expected an MP4 writer (OpenCV 'mp4v'), found none available")
+    return video
 
 
 def _progress(total: int, desc: str, enabled: bool):
@@ -175,11 +187,8 @@ def run_and_write(
             vdir.mkdir(parents=True, exist_ok=True)
             video_path = vdir / f"{sc.name}.mp4"
             sheet_path = vdir / f"{sc.name}_contact.png"
-            size = (sim.intrinsics.width_px, sim.intrinsics.height_px)
-            video = cv2.VideoWriter(str(video_path), cv2.VideoWriter_fourcc(*"mp4v"), float(sc.ego.camera.rate_hz),
-                                    size)
-            if not video.isOpened():
-                raise VideoWriteError(f"{video_path}: expected an MP4 writer (OpenCV 'mp4v'), found none available")
+            video = open_mp4_writer(video_path, float(sc.ego.camera.rate_hz),
+                                    (sim.intrinsics.width_px, sim.intrinsics.height_px))
         try:
             with _progress(n, f"{sc.name}", progress) as bar:
                 for _ in range(n):
