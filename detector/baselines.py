@@ -144,9 +144,14 @@ class HomographyGmmDetector:
 
 
 class OracleDetector:
-    """``oracle`` — NOT A DETECTOR: returns the ground truth (mask = instance ids > 0, boxes = the frame's
-    ground-truth object boxes). For fast policy work and as the upper bound in reports, where it is always labelled
-    as the oracle. Needs CameraFrames with ``instance_ids``; raises ValueError on a bare image."""
+    """``oracle`` — NOT A DETECTOR: returns the ground truth. For fast policy work and as the upper bound in
+    reports, where it is always labelled as the oracle.
+
+    Rendered frames (with ``instance_ids``): mask = instance ids > 0, boxes = the frame's ground-truth object boxes.
+    Physics-only frames (``Simulation(render=False)``: an empty (0, 0) ``gray``, no ``instance_ids``, ``objects``
+    from geometry and ``intrinsics`` set): boxes = the object boxes, mask = those boxes filled, at the intrinsics'
+    size (H, W). Raises ValueError on a bare image or a frame with neither instance ids nor intrinsics.
+    """
 
     name = "oracle"
     is_oracle = True
@@ -160,15 +165,32 @@ class OracleDetector:
 
     def process(self, frame: CameraFrame | np.ndarray, motion: FrameMotion | None) -> Detections:
         t0 = time.perf_counter()
-        frame = as_camera_frame(frame, self._shape)
-        check_motion(motion)
-        if frame.instance_ids is None:
-            raise ValueError(f"oracle: frame {frame.index}: expected ground truth (instance_ids), found none "
-                             f"(the oracle only runs on simulated recordings)")
-        self._shape = frame.gray.shape
-        mask = np.asarray(frame.instance_ids) > 0
+        physics_only = (isinstance(frame, CameraFrame) and frame.instance_ids is None
+                        and isinstance(frame.gray, np.ndarray) and frame.gray.size == 0
+                        and frame.intrinsics is not None)
+        if physics_only:
+            check_motion(motion)
+            shape = (frame.intrinsics.height_px, frame.intrinsics.width_px)
+            if self._shape is not None and shape != self._shape:
+                raise ValueError(f"frame {frame.index}: expected shape {self._shape} (the detector's model), "
+                                 f"found intrinsics of {shape}")
+        else:
+            frame = as_camera_frame(frame, self._shape)
+            check_motion(motion)
+            if frame.instance_ids is None:
+                raise ValueError(f"oracle: frame {frame.index}: expected ground truth (instance_ids, or a "
+                                 f"physics-only frame with intrinsics), found none (the oracle only runs on "
+                                 f"simulated frames)")
+            shape = frame.gray.shape
+        self._shape = shape
         boxes = sorted((Box(o.box.x0, o.box.y0, o.box.x1, o.box.y1, o.box.area_px) for o in frame.objects
                         if o.box.area_px >= self.min_area_px or o.visible_px >= self.min_area_px),
                        key=lambda b: (b.y0, b.x0, b.y1, b.x1, b.area_px))
+        if physics_only:
+            mask = np.zeros(shape, bool)
+            for b in boxes:
+                mask[b.y0:b.y1 + 1, b.x0:b.x1 + 1] = True
+        else:
+            mask = np.asarray(frame.instance_ids) > 0
         return Detections(mask, tuple(boxes), DetectorStats(int(np.count_nonzero(mask)), len(boxes),
                                                             time.perf_counter() - t0))

@@ -52,6 +52,16 @@ class CameraIntrinsics:
         """3×3 camera matrix K."""
         return np.array([[self.fx_px, 0.0, self.cx_px], [0.0, self.fy_px, self.cy_px], [0.0, 0.0, 1.0]])
 
+    def pixel_to_ray_cam(self, u_px, v_px) -> np.ndarray:
+        """Unit direction of the ray through pixel (u_px, v_px) in the camera frame (OpenCV axes: x right, y down,
+        z along the optical axis): ``((u - cx) / fx, (v - cy) / fy, 1)`` normalised. Scalars give shape (3,);
+        arrays broadcast to (..., 3). Pixel (0, 0) is the centre of the top-left pixel."""
+        x = (np.asarray(u_px, dtype=float) - self.cx_px) / self.fx_px
+        y = (np.asarray(v_px, dtype=float) - self.cy_px) / self.fy_px
+        x, y = np.broadcast_arrays(x, y)
+        ray = np.stack([x, y, np.ones_like(x)], axis=-1)
+        return ray / np.linalg.norm(ray, axis=-1, keepdims=True)
+
     @staticmethod
     def from_hfov(width_px: int, height_px: int, hfov_deg: float) -> CameraIntrinsics:
         """Square pixels, principal point at the image centre, horizontal field of view ``hfov_deg``."""

@@ -110,6 +110,7 @@ _RULES: dict[tuple[type, str], tuple[Callable, str]] = {
     (schema.StructuresConfig, "area_m"): (_positive, "an area side > 0 m"),
     (schema.WorldConfig, "ground_size_m"): (_between(50.0, 20000.0), "a ground size in 50..20000 m"),
     (schema.WorldConfig, "texture_px"): (_between(64, 8192), "a texture size in 64..8192 px"),
+    (schema.WorldConfig, "seed"): (lambda s: s is None or 0 <= s <= 2**63 - 1, "a seed in 0..2**63-1 or null"),
     (schema.WindConfig, "gust_std_mps"): (_between(0.0, 15.0), "a gust std in 0..15 m/s"),
     (schema.WindConfig, "gust_time_constant_s"): (_between(0.01, 600.0), "a time constant in 0.01..600 s"),
     (schema.WindConfig, "torque_std_nm"): (_between(0.0, 1.0), "a torque std in 0..1 N·m"),

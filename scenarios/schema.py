@@ -184,11 +184,15 @@ class WindConfig:
 
 @dataclass(frozen=True)
 class WorldConfig:
+    """The world a scenario is flown in. ``seed``: the world seed (terrain texture, sky, structures); None: the
+    scenario's ``seed``. The run seed (``Scenario.seed`` or ``--seed``) never changes the world."""
+
     ground_size_m: float = 2000.0
     texture_px: int = 2048
     clouds: bool = True
     structures: StructuresConfig = field(default_factory=StructuresConfig)
     wind: WindConfig = field(default_factory=WindConfig)
+    seed: int | None = None
 
 
 @dataclass(frozen=True)

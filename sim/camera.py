@@ -28,9 +28,18 @@ One :class:`EgoCamera` per simulation owns one :class:`sim.gl.OffscreenRenderer`
   = ``visible_px`` = their count, ``range_m`` = distance camera → intruder root body, ``center_px`` = the root
   body's position projected with ``CameraPose.project`` (NaN when it is behind the camera).
 
-``render=False`` skips all GL work: ``gray`` is an empty (0, 0) array, ``rgb`` and ``instance_ids`` are None, and
-``objects`` lists every intruder whose projected bounds overlap the image, occlusion ignored, with the
-conservative projected rectangle as box and ``area_px`` = ``visible_px`` = 0 (not measured).
+**Physics-only frames** (``EgoCamera(..., render=False)``: no renderer and no GL context is ever created; or
+``capture(render=False)``): ``gray`` is an empty (0, 0) array, ``rgb`` and ``instance_ids`` are None, and the
+ground truth comes from geometry alone (:func:`project_bounding_spheres`): each intruder geom's bounding sphere
+(``geom_rbound``) is projected exactly (the tangent planes through the camera centre give the sphere's image
+extent in u and in v), the box is the pixels whose centres lie in the union of those extents (at least the one
+pixel under the centre of a sub-pixel object), clipped to the image; ``visible_px`` = ``area_px`` = the number of
+pixel centres inside the union of the spheres' projected ellipses (axis-aligned ellipses inscribed in each
+sphere's extent; counted on a grid of at most ``VISIBLE_GRID_PX`` points per object, each point weighted by the
+pixels it stands for). An object is listed when ``visible_px`` > 0, as a rendered one is when its mask has a
+pixel. Occlusion by terrain, structures or other intruders is ignored, and the bounding spheres over-cover thin
+parts (arms, blades, wings count as their bounding discs), so boxes are upper bounds of the rendered ones.
+``range_m`` and ``center_px`` are as for rendered frames.
 """
 
 from __future__ import annotations
@@ -67,6 +76,63 @@ WINDOW_MARGIN_PX = 2
 WINDOW_MERGE_SLACK_PX = 16384
 #: Tolerance on CameraConfig.hfov_deg against the MuJoCo camera's fovy.
 HFOV_TOLERANCE_DEG = 0.05
+#: Physics-only frames: at most this many grid points per object when counting its projected area.
+VISIBLE_GRID_PX = 4096
+
+
+def project_bounding_spheres(
+    centres_cam_m: np.ndarray, radii_m: np.ndarray, intrinsics: CameraIntrinsics, znear_m: float
+) -> tuple[Box, int] | None:
+    """Ground-truth box and projected area of one object made of spheres, without rendering.
+
+    ``centres_cam_m`` (n, 3): sphere centres in the camera frame (OpenCV axes, m); ``radii_m`` (n,). Returns
+    (box, visible_px) or None when no pixel centre of the image lies in the union of the projections (behind the
+    camera, outside the image, or too small to cover a pixel centre; see the module docstring). A sphere that
+    reaches the near plane ``znear_m`` covers the whole image.
+    """
+    w, h = intrinsics.width_px, intrinsics.height_px
+    c = np.asarray(centres_cam_m, float).reshape(-1, 3)
+    r = np.asarray(radii_m, float).reshape(-1)
+    front = c[:, 2] + r > znear_m
+    if not np.any(front):
+        return None
+    c, r = c[front], r[front]
+    if np.any(c[:, 2] - r <= znear_m):
+        return Box(0, 0, w - 1, h - 1, w * h), w * h
+    # Tangent planes through the camera's y (x) axis: the sphere spans atan2(x, z) ± asin(r / |(x, z)|).
+    dxz = np.sqrt(c[:, 0] ** 2 + c[:, 2] ** 2)
+    dyz = np.sqrt(c[:, 1] ** 2 + c[:, 2] ** 2)
+    ax, bx = np.arctan2(c[:, 0], c[:, 2]), np.arcsin(np.minimum(r / dxz, 1.0))
+    ay, by = np.arctan2(c[:, 1], c[:, 2]), np.arcsin(np.minimum(r / dyz, 1.0))
+    u0 = intrinsics.cx_px + intrinsics.fx_px * np.tan(ax - bx)
+    u1 = intrinsics.cx_px + intrinsics.fx_px * np.tan(ax + bx)
+    v0 = intrinsics.cy_px + intrinsics.fy_px * np.tan(ay - by)
+    v1 = intrinsics.cy_px + intrinsics.fy_px * np.tan(ay + by)
+    x0, x1 = math.ceil(float(u0.min())), math.floor(float(u1.max()))
+    y0, y1 = math.ceil(float(v0.min())), math.floor(float(v1.max()))
+    cu, cv = 0.5 * (u0 + u1), 0.5 * (v0 + v1)  # ellipse centres and semi-axes
+    su, sv = 0.5 * (u1 - u0), 0.5 * (v1 - v0)
+    if x1 < x0 or y1 < y0:  # narrower than a pixel: the pixel under the centre, if the object covers it
+        k = int(np.argmax(r / c[:, 2]))
+        xc, yc = int(round(float(cu[k]))), int(round(float(cv[k])))
+        x0, x1, y0, y1 = min(x0, xc), max(x1, xc), min(y0, yc), max(y1, yc)
+    x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1, w - 1), min(y1, h - 1)
+    if x1 < x0 or y1 < y0:
+        return None
+    nx, ny = x1 - x0 + 1, y1 - y0 + 1
+    step = max(int(math.ceil(math.sqrt(nx * ny / VISIBLE_GRID_PX))), 1)
+    xs = np.arange(x0, x1 + 1, step, dtype=float)
+    ys = np.arange(y0, y1 + 1, step, dtype=float)
+    inside = np.zeros((len(ys), len(xs)), bool)
+    for k in range(len(r)):
+        du = (xs - cu[k]) / max(float(su[k]), 0.5)  # semi-axes of at least half a pixel: sub-pixel parts count
+        dv = (ys - cv[k]) / max(float(sv[k]), 0.5)
+        inside |= (dv[:, None] ** 2 + du[None, :] ** 2) <= 1.0
+    count = int(np.count_nonzero(inside))
+    if count == 0:
+        return None
+    visible = min(count * step * step, nx * ny)
+    return Box(x0, y0, x1, y1, visible), visible
 
 
 def intrinsics_from_fovy(width_px: int, height_px: int, fovy_deg: float) -> CameraIntrinsics:
@@ -80,6 +146,18 @@ def intrinsics_from_fovy(width_px: int, height_px: int, fovy_deg: float) -> Came
 def fovy_from_hfov(width_px: int, height_px: int, hfov_deg: float) -> float:
     """The MuJoCo ``fovy`` (degrees) that gives a horizontal field of view ``hfov_deg`` at W × H, square pixels."""
     return math.degrees(2.0 * math.atan(math.tan(math.radians(hfov_deg) / 2.0) * height_px / width_px))
+
+
+def line_of_sight_world(intrinsics: CameraIntrinsics, rotation_cam_from_body: np.ndarray, quat_wxyz: np.ndarray,
+                        u_px: float, v_px: float) -> np.ndarray:
+    """Unit line of sight (3,), world frame, through pixel (u_px, v_px): ``R_world_from_body(quat_wxyz) @
+    rotation_cam_from_body.T @ intrinsics.pixel_to_ray_cam(u_px, v_px)``. ``quat_wxyz``: body attitude (w, x, y,
+    z, body→world); ``rotation_cam_from_body`` (3, 3): camera axes (OpenCV) as rows in body coordinates."""
+    q = np.asarray(quat_wxyz, float)
+    rot = np.empty(9)
+    mujoco.mju_quat2Mat(rot, q / np.linalg.norm(q))
+    ray = rot.reshape(3, 3) @ (np.asarray(rotation_cam_from_body, float).T @ intrinsics.pixel_to_ray_cam(u_px, v_px))
+    return ray / np.linalg.norm(ray)
 
 
 def true_motion(
@@ -161,7 +239,8 @@ class EgoCamera:
 
     model, data: the world. camera_name: the MuJoCo camera ("ego_cam"). config: resolution, field of view (must
     agree with the camera's fovy), shadows/MSAA and the camera model. object_ids_by_body: MuJoCo body id (intruder
-    root and every descendant) → (object id >= 1, kind). rng: seeds the sensor noise.
+    root and every descendant) → (object id >= 1, kind). rng: seeds the sensor noise. render=False: physics-only
+    frames (module docstring); no renderer is created, and ``capture`` always gives geometric ground truth.
     """
 
     def __init__(
@@ -172,6 +251,8 @@ class EgoCamera:
         config: CameraConfig,
         object_ids_by_body: dict[int, tuple[int, IntruderKind]],
         rng: np.random.Generator,
+        *,
+        render: bool = True,
     ) -> None:
         self.model = model
         self.data = data
@@ -232,6 +313,18 @@ class EgoCamera:
                 self._geom_object[g] = index_of[entry[0]]
         self._object_geoms = [np.flatnonzero(self._geom_object == k) for k in range(len(object_ids) + 1)]
         self._prev_rotation: np.ndarray | None = None
+        # Camera axes (OpenCV) as rows in the coordinates of the body the camera is mounted on.
+        q = model.cam_quat[cam_id]
+        body_from_mj = np.empty(9)
+        mujoco.mju_quat2Mat(body_from_mj, q)
+        self.rotation_cam_from_body = (body_from_mj.reshape(3, 3) @ MJ_TO_CV).T
+        self.rotation_cam_from_body.setflags(write=False)
+        self.renders = bool(render)
+        self._renderer: OffscreenRenderer | None = None
+        self._closed = False
+        self._edge_aa: EdgeAntialiaser | None = None
+        if not self.renders:
+            return
         # Last: a GL context is only created once every argument has been checked.
         rw, rh = self.camera_model.render_size_px
         self._renderer = OffscreenRenderer(
@@ -241,7 +334,6 @@ class EgoCamera:
         self._raw = np.empty((rh, rw, 3), np.uint8)
         # Analytic edge anti-aliasing (sim/edge_aa.py): the render goes to _rendered (+ its depth), the re-mixed
         # image to _raw. MSAA already resolves coverage, so the two are not combined.
-        self._edge_aa: EdgeAntialiaser | None = None
         if config.edge_antialiasing and not config.multisample:
             self._edge_aa = EdgeAntialiaser(model, self._renderer.option.geomgroup)
             self._rendered = np.empty_like(self._raw)
@@ -263,6 +355,27 @@ class EgoCamera:
     def reset_motion(self) -> None:
         """Forget the previous capture's rotation: the next frame's true_motion is (0, 0)."""
         self._prev_rotation = None
+
+    def reset(self, rng: np.random.Generator) -> None:
+        """Start a new run on the same renderer: the sensor noise restarts from ``rng`` and the next frame's
+        true_motion is (0, 0), as for a new camera."""
+        self.camera_model = CameraModel(self.config.model, self.intrinsics.width_px, self.intrinsics.height_px, rng)
+        self._prev_rotation = None
+
+    def _geometric_objects(self, pose: CameraPose) -> tuple[GroundTruthObject, ...]:
+        """Ground truth from geometry alone (module docstring, physics-only frames), object-id order."""
+        out = []
+        for k in range(1, len(self._object_ids)):
+            geoms = self._object_geoms[k]
+            if geoms.size == 0:
+                continue
+            centres = (self.data.geom_xpos[geoms] - pose.position_m) @ pose.rotation_world_from_cam
+            found = project_bounding_spheres(centres, self.model.geom_rbound[geoms], self.intrinsics,
+                                             self._znear_m)
+            if found is not None:
+                box, visible = found
+                out.append(self._ground_truth(k, pose, box, visible))
+        return tuple(out)
 
     def _object_windows(self, pose: CameraPose) -> list[tuple[int, list[int]]]:
         """Conservative inclusive pixel rectangles [x0, y0, x1, y1] of each intruder, clipped to the image."""
@@ -323,8 +436,9 @@ class EgoCamera:
 
     # ------------------------------------------------------------------ capture
     def capture(self, index: int, t_s: float, render: bool = True) -> CameraFrame:
-        """Capture frame ``index`` at time ``t_s`` (s) from the current ``data`` (see module docstring)."""
-        if self._renderer.closed:
+        """Capture frame ``index`` at time ``t_s`` (s) from the current ``data`` (see module docstring).
+        ``render=False``, or a camera built with ``render=False``: a physics-only frame."""
+        if self._closed:
             raise RuntimeError("EgoCamera.capture: the camera is closed")
         pose = self.pose()
         motion = (
@@ -333,15 +447,12 @@ class EgoCamera:
             else true_motion(self._prev_rotation, pose.rotation_world_from_cam, self.intrinsics)
         )
         self._prev_rotation = pose.rotation_world_from_cam.copy()
-        windows = self._object_windows(pose)
-        if not render:
-            objects = tuple(
-                self._ground_truth(k, pose, Box(r[0], r[1], r[2], r[3], 0), 0) for k, r in windows
-            )
+        if not render or self._renderer is None:
             return CameraFrame(
-                index=index, t_s=float(t_s), gray=np.empty((0, 0), np.uint8), objects=objects,
+                index=index, t_s=float(t_s), gray=np.empty((0, 0), np.uint8), objects=self._geometric_objects(pose),
                 intrinsics=self.intrinsics, pose=pose, true_motion=motion,
             )  # fmt: skip
+        windows = self._object_windows(pose)
         self._renderer.update_scene(self.data, self.camera_id)
         if self._edge_aa is None:
             self._renderer.render_rgb(self._raw)
@@ -386,7 +497,9 @@ class EgoCamera:
     # ------------------------------------------------------------------ lifetime
     def close(self) -> None:
         """Free the renderer (idempotent)."""
-        self._renderer.close()
+        self._closed = True
+        if self._renderer is not None:
+            self._renderer.close()
 
     def __enter__(self) -> EgoCamera:
         return self

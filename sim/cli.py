@@ -19,6 +19,9 @@ from pathlib import Path
 from detector.cli import non_negative_int
 from detector.errors import UavtbError
 
+#: What ``--seed`` changes; README.md says the same sentence (prose and the schema table's ``seed`` row).
+SEED_HELP = "run seed: IMU and camera noise, wind, wandering, flock offsets and the intruders' looks; the world (terrain, sky, structures) is fixed by world.seed"
+
 # Modules that add subcommands, imported only when present (a helper's package may not have landed yet).
 HOSTED_COMMAND_MODULES = ("detector.cli", "rtl_bridge.cli")
 
@@ -51,7 +54,7 @@ def _add_flight_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seconds", type=_positive_float, default=None, metavar="S",
                    help="fly only the first S seconds (default: the scenario's duration_s)")
     p.add_argument("--seed", type=non_negative_int, default=None, metavar="N",
-                   help="random seed (IMU noise, camera noise, wandering); default: the scenario's seed")
+                   help=f"{SEED_HELP} (default: the scenario's seed)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 

@@ -173,45 +173,93 @@ class SampledTrajectory:
         return self._p_m[k] + f * (self._p_m[k + 1] - self._p_m[k]), self._v_mps[k].copy()
 
 
-def wander_trajectory(spec: WanderSpec, rng: np.random.Generator, duration_s: float,
-                      *, dt_s: float = 0.02) -> SampledTrajectory:
-    """Seeded smooth random flight around ``spec.center_m`` within about ``spec.radius_m`` at ``spec.speed_mps``.
+WANDER_TURN_TAU_S = 2.0  # correlation time of the turn rate (OU process)
+WANDER_TURN_SIGMA_RADPS = 0.6  # stationary std of the turn rate
+WANDER_Z_TAU_S = 5.0  # correlation time of the altitude offset
+WANDER_CHUNK_S = 10.0  # the continuation is generated this many seconds at a time
 
-    The turn rate is an Ornstein–Uhlenbeck process (correlation time ``TURN_TAU_S``), so the heading wanders
+
+class WanderTrajectory:
+    """Seeded smooth random flight around ``spec.center_m`` within about ``spec.radius_m`` at ``spec.speed_mps``,
+    defined for every t >= 0 (before 0: at its start point, moving with its first velocity).
+
+    The turn rate is an Ornstein–Uhlenbeck process (correlation time ``WANDER_TURN_TAU_S``), so the heading wanders
     smoothly as a soaring or foraging bird's does; outside 70 % of the radius a proportional pull turns the heading
     back towards the centre. Altitude is a second OU process around the centre's height (±radius/4). The path is
-    tabulated at ``dt_s`` from t = 0 to ``duration_s`` + 1 s.
+    integrated at ``dt_s`` and linearly interpolated (velocity: the step's constant velocity).
+
+    Random numbers: the start point, heading and the steps' noise up to ``horizon_s`` + 1 s come from ``rng`` (drawn
+    at construction, in that order; nothing later). Beyond that horizon the same process continues with noise from
+    an independent generator ``rng.bit_generator.jumped()`` (taken at construction without consuming any of
+    ``rng``'s draws), generated ``WANDER_CHUNK_S`` at a time on demand, so the path is the same function of the
+    seed whatever times are asked for first.
     """
-    turn_tau_s, turn_sigma_radps = 2.0, 0.6
-    n = int(math.ceil((duration_s + 1.0) / dt_s)) + 1
-    centre = np.array(spec.center_m, float)
-    r0 = spec.radius_m * 0.5 * math.sqrt(rng.uniform())
-    a0 = rng.uniform(0, 2 * math.pi)
-    p = centre + np.array([r0 * math.cos(a0), r0 * math.sin(a0), 0.0])
-    heading = rng.uniform(0, 2 * math.pi)
-    turn = 0.0
-    dz = 0.0
-    z_sigma = max(spec.radius_m / 4.0, 0.0)
-    # Exact OU discretisation: x_{k+1} = a·x_k + σ·sqrt(1 - a²)·N(0,1), stationary std σ.
-    a_turn = math.exp(-dt_s / turn_tau_s)
-    a_z = math.exp(-dt_s / 5.0)
-    noise = rng.standard_normal((n, 2))
-    out = np.empty((n, 3))
-    for k in range(n):
-        out[k] = p
-        turn = a_turn * turn + turn_sigma_radps * math.sqrt(1 - a_turn**2) * noise[k, 0]
-        off = p[:2] - centre[:2]
-        dist = float(np.hypot(*off))
-        pull = 0.0
-        if spec.radius_m > 0 and dist > 0.7 * spec.radius_m:
-            home = math.atan2(-off[1], -off[0])
-            err = math.atan2(math.sin(home - heading), math.cos(home - heading))
-            pull = 1.5 * err * min((dist - 0.7 * spec.radius_m) / (0.3 * spec.radius_m), 1.0)
-        heading += (turn + pull) * dt_s
-        dz = a_z * dz + z_sigma * math.sqrt(1 - a_z**2) * noise[k, 1]
-        vz = (centre[2] + dz - p[2]) / 2.0  # climb towards the wandering altitude with a 2 s time constant
-        p = p + dt_s * np.array([spec.speed_mps * math.cos(heading), spec.speed_mps * math.sin(heading), vz])
-    return SampledTrajectory(0.0, dt_s, out)
+
+    def __init__(self, spec: WanderSpec, rng: np.random.Generator, horizon_s: float, *, dt_s: float = 0.02):
+        self.spec = spec
+        self._dt_s = float(dt_s)
+        n = int(math.ceil((horizon_s + 1.0) / dt_s)) + 1
+        self._centre = np.array(spec.center_m, float)
+        r0 = spec.radius_m * 0.5 * math.sqrt(rng.uniform())
+        a0 = rng.uniform(0, 2 * math.pi)
+        p = self._centre + np.array([r0 * math.cos(a0), r0 * math.sin(a0), 0.0])
+        heading = rng.uniform(0, 2 * math.pi)
+        self._z_sigma = max(spec.radius_m / 4.0, 0.0)
+        # Exact OU discretisation: x_{k+1} = a·x_k + σ·sqrt(1 - a²)·N(0,1), stationary std σ.
+        self._a_turn = math.exp(-dt_s / WANDER_TURN_TAU_S)
+        self._a_z = math.exp(-dt_s / WANDER_Z_TAU_S)
+        noise = rng.standard_normal((n, 2))
+        self._continuation = np.random.Generator(rng.bit_generator.jumped())
+        self._state = (p, heading, 0.0, 0.0)  # position, heading, turn rate, altitude offset
+        self._p_m = self._integrate(noise)
+        self._v_mps = np.diff(self._p_m, axis=0) / self._dt_s
+
+    def _integrate(self, noise: np.ndarray) -> np.ndarray:
+        """Rows of positions for each noise row, continuing from ``self._state`` (updated)."""
+        spec, centre, dt_s = self.spec, self._centre, self._dt_s
+        a_turn, a_z, z_sigma = self._a_turn, self._a_z, self._z_sigma
+        p, heading, turn, dz = self._state
+        out = np.empty((len(noise), 3))
+        for k in range(len(noise)):
+            out[k] = p
+            turn = a_turn * turn + WANDER_TURN_SIGMA_RADPS * math.sqrt(1 - a_turn**2) * noise[k, 0]
+            off = p[:2] - centre[:2]
+            dist = float(np.hypot(*off))
+            pull = 0.0
+            if spec.radius_m > 0 and dist > 0.7 * spec.radius_m:
+                home = math.atan2(-off[1], -off[0])
+                err = math.atan2(math.sin(home - heading), math.cos(home - heading))
+                pull = 1.5 * err * min((dist - 0.7 * spec.radius_m) / (0.3 * spec.radius_m), 1.0)
+            heading += (turn + pull) * dt_s
+            dz = a_z * dz + z_sigma * math.sqrt(1 - a_z**2) * noise[k, 1]
+            vz = (centre[2] + dz - p[2]) / 2.0  # climb towards the wandering altitude with a 2 s time constant
+            p = p + dt_s * np.array([spec.speed_mps * math.cos(heading), spec.speed_mps * math.sin(heading), vz])
+        self._state = (p, heading, turn, dz)
+        return out
+
+    def _extend_to(self, k: int) -> None:
+        """Generate rows until row ``k + 1`` exists (the segment from row k has a velocity)."""
+        while len(self._p_m) < k + 2:
+            m = int(math.ceil(WANDER_CHUNK_S / self._dt_s))
+            rows = self._integrate(self._continuation.standard_normal((m, 2)))
+            self._p_m = np.vstack([self._p_m, rows])
+            self._v_mps = np.diff(self._p_m, axis=0) / self._dt_s
+
+    def state(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
+        x = t_s / self._dt_s
+        if x <= 0:
+            return self._p_m[0].copy(), self._v_mps[0].copy()
+        k = int(x)
+        if k + 1 >= len(self._p_m):
+            self._extend_to(k)
+        f = x - k
+        return self._p_m[k] + f * (self._p_m[k + 1] - self._p_m[k]), self._v_mps[k].copy()
+
+
+def wander_trajectory(spec: WanderSpec, rng: np.random.Generator, duration_s: float,
+                      *, dt_s: float = 0.02) -> WanderTrajectory:
+    """A ``WanderTrajectory`` whose first ``duration_s`` + 1 s are drawn from ``rng`` (see the class)."""
+    return WanderTrajectory(spec, rng, duration_s, dt_s=dt_s)
 
 
 class OffsetTrajectory:
@@ -291,3 +339,4 @@ class IntruderMember:
     spec: IntruderSpec
     trajectory: Trajectory
     member_index: int  # 0 for the leader (or a single intruder), 1.. for the other flock members
+    spec_index: int = 0  # index of ``spec`` in the scenario's intruders

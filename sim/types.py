@@ -100,7 +100,7 @@ class CommandEnvelope:
     max_horizontal_speed_mps: float = 12.0
     max_climb_rate_mps: float = 4.0
     max_descent_rate_mps: float = 3.0
-    max_yaw_rate_radps: float = 1.0
+    max_yaw_rate_radps: float = 1.5707963267948966
     max_accel_mps2: float = 4.0
 
     def clip(self, command: VelocityCommand) -> VelocityCommand:

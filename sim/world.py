@@ -19,6 +19,7 @@ Rendering choices, and why:
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from dataclasses import dataclass, field
@@ -46,9 +47,14 @@ ZNEAR_M, ZFAR_M = 0.05, 4000.0
 # --------------------------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class SeedStreams:
-    """Independent random streams derived from one scenario seed (numpy ``SeedSequence.spawn``).
+    """Independent random streams (numpy ``SeedSequence.spawn``) from two seeds.
 
-    Adding a stream at the end never changes the draws of the existing ones.
+    ``SeedSequence(seed).spawn(7)`` gives, in this order: texture, sky, structures, intruders (spawned once more per
+    ``IntruderSpec``), imu, camera, wind. The **world seed** supplies the first three (ground texture, sky, static
+    structures: what the compiled MuJoCo world is made of); the **run seed** supplies the last four at the same
+    spawn positions (each intruder's wandering, flock offsets and wing-beat / rotor phases and tone, IMU noise,
+    camera noise, wind). With world seed == run seed the streams are exactly ``from_seed(seed)``'s. Adding a stream
+    at the end never changes the draws of the existing ones.
     """
 
     texture: np.random.SeedSequence
@@ -63,6 +69,14 @@ class SeedStreams:
     def from_seed(seed: int, n_intruders: int) -> SeedStreams:
         texture, sky, structures, intruders, imu, camera, wind = np.random.SeedSequence(int(seed)).spawn(7)
         return SeedStreams(texture, sky, structures, tuple(intruders.spawn(n_intruders)), imu, camera, wind)
+
+    @staticmethod
+    def from_seeds(world_seed: int, run_seed: int, n_intruders: int) -> SeedStreams:
+        """World streams (texture, sky, structures) from ``world_seed``, run streams (intruders, imu, camera,
+        wind) from ``run_seed``."""
+        world = SeedStreams.from_seed(world_seed, n_intruders)
+        run = world if int(run_seed) == int(world_seed) else SeedStreams.from_seed(run_seed, n_intruders)
+        return SeedStreams(world.texture, world.sky, world.structures, run.intruders, run.imu, run.camera, run.wind)
 
 
 def _rng(ss: np.random.SeedSequence) -> np.random.Generator:
@@ -341,7 +355,8 @@ class IntruderBody:
 
 @dataclass(frozen=True)
 class World:
-    """A compiled scenario world. ``model`` is the MjModel; the rest index into it."""
+    """A compiled scenario world. ``model`` is the MjModel; the rest index into it. ``seed`` is the run seed the
+    intruders were drawn with, ``world_seed`` the one of texture, sky and structures (``SeedStreams``)."""
 
     scenario: Scenario
     seed: int
@@ -356,6 +371,8 @@ class World:
     intruders: tuple[IntruderBody, ...]
     parts: PartMotion
     object_ids_by_body: dict[int, tuple[int, IntruderKind]] = field(default_factory=dict)
+    world_seed: int = 0  # texture, sky, structures; ``seed`` is the run seed (SeedStreams)
+    ego_collision_geom_id: int = -1  # the ego's one colliding geom (ground and structures; never intruders)
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -568,8 +585,64 @@ def _part_body(parent: mujoco.MjsBody, name: str, pos: list[float], axis: list[f
     return b
 
 
-def _add_uav_intruder(spec: mujoco.MjSpec, object_id: int, ispec: IntruderSpec, rng: np.random.Generator,
-                      motions: list[tuple[str, float, float, float, float, float]]) -> mujoco.MjsBody:
+@dataclass(frozen=True)
+class IntruderLook:
+    """What the run seed draws for one intruder body's appearance and part motion (``_draw_look``, in this order):
+    UAV: per rotor a speed factor and a start angle; bird: a colour tone, a wing-beat frequency factor and phase."""
+
+    tone: float = 1.0
+    rotor_speed_factor: tuple[float, ...] = ()
+    rotor_angle_rad: tuple[float, ...] = ()
+    flap_hz_factor: float = 1.0
+    flap_phase_rad: float = 0.0
+
+
+def _draw_look(kind: IntruderKind, rng: np.random.Generator) -> IntruderLook:
+    if kind is IntruderKind.UAV:
+        speed, angle = [], []
+        for _ in range(4):
+            speed.append(float(rng.uniform(0.95, 1.05)))
+            angle.append(float(rng.uniform(0, np.pi)))
+        return IntruderLook(rotor_speed_factor=tuple(speed), rotor_angle_rad=tuple(angle))
+    tone = float(rng.uniform(0.9, 1.1))
+    flap = float(rng.uniform(0.95, 1.05))
+    return IntruderLook(tone=tone, flap_hz_factor=flap, flap_phase_rad=float(rng.uniform(0, 2 * np.pi)))
+
+
+UAV_ROTOR_XY_SPIN = ((1, -1, 1), (-1, 1, 1), (1, 1, -1), (-1, -1, -1))  # (sign x, sign y, spin) per rotor
+
+
+def _uav_motions(object_id: int, look: IntruderLook) -> list[tuple[str, float, float, float, float, float]]:
+    out = []
+    for k, (_, _, spin) in enumerate(UAV_ROTOR_XY_SPIN):
+        omega = 2 * np.pi * UAV_INTRUDER.rotor_speed_hz * look.rotor_speed_factor[k] * spin
+        out.append((f"intruder_{object_id}_rotor_{k}_hinge", look.rotor_angle_rad[k], 0.0, 0.0, 0.0, omega))
+    return out
+
+
+def _bird_colours(ispec: IntruderSpec, look: IntruderLook) -> tuple[list[float], list[float]]:
+    """(body rgba, wing rgba) of a bird with ``look.tone``."""
+    bp = bird_params(ispec.species)
+    body = list(np.clip(np.array(bp.body_rgba[:3]) * look.tone, 0, 1)) + [1.0]
+    wing = list(np.clip(np.array(bp.wing_rgba[:3]) * look.tone, 0, 1)) + [1.0]
+    return body, wing
+
+
+BIRD_BODY_GEOMS = ("torso", "head")  # coloured with the body rgba; tail and wings with the wing rgba
+BIRD_WING_GEOMS = ("tail", "wing_left_geom", "wing_right_geom")
+
+
+def _bird_motions(object_id: int, ispec: IntruderSpec,
+                  look: IntruderLook) -> list[tuple[str, float, float, float, float, float]]:
+    bp = bird_params(ispec.species)
+    flap_hz = bp.flap_hz * look.flap_hz_factor
+    amp = math.radians(bp.flap_amplitude_deg)
+    bias = math.radians(10.0)  # mean dihedral: wings slightly raised over the stroke
+    return [(f"intruder_{object_id}_wing_{side}_hinge", bias, amp, 2 * np.pi * flap_hz, look.flap_phase_rad, 0.0)
+            for side in ("left", "right")]
+
+
+def _add_uav_intruder(spec: mujoco.MjSpec, object_id: int, ispec: IntruderSpec) -> mujoco.MjsBody:
     u = UAV_INTRUDER
     size = float(ispec.size_m)
     root = spec.worldbody.add_body(name=f"intruder_{object_id}", mocap=True, pos=[0, 0, -100])
@@ -579,7 +652,8 @@ def _add_uav_intruder(spec: mujoco.MjSpec, object_id: int, ispec: IntruderSpec, 
     arm = u.arm_length_m(size)
     r = u.rotor_radius_per_size * size
     a = arm / math.sqrt(2)
-    for k, ((x, y), spin) in enumerate(zip([(a, -a), (-a, a), (a, a), (-a, -a)], (1, 1, -1, -1), strict=True)):
+    for k, (sx, sy, _) in enumerate(UAV_ROTOR_XY_SPIN):
+        x, y = sx * a, sy * a
         rgba = u.front_arm_rgba if x > 0 else u.arm_rgba
         root.add_geom(name=f"intruder_{object_id}_arm_{k}", type=_G.mjGEOM_CAPSULE, size=[0.04 * size, 0, 0],
                       fromto=[0, 0, 0, x, y, 0], rgba=list(rgba), **_NOCOLLIDE)
@@ -591,19 +665,15 @@ def _add_uav_intruder(spec: mujoco.MjSpec, object_id: int, ispec: IntruderSpec, 
         rotor.add_geom(name=f"intruder_{object_id}_blade_{k}", type=_G.mjGEOM_BOX,
                        size=[r, u.blade_chord_per_radius * r / 2, 0.004 * size], rgba=list(u.blade_rgba),
                        **_NOCOLLIDE)
-        omega = 2 * np.pi * u.rotor_speed_hz * rng.uniform(0.95, 1.05) * spin
-        motions.append((rotor.name + "_hinge", rng.uniform(0, np.pi), 0.0, 0.0, 0.0, omega))
     return root
 
 
-def _add_bird_intruder(spec: mujoco.MjSpec, object_id: int, ispec: IntruderSpec, rng: np.random.Generator,
-                       motions: list[tuple[str, float, float, float, float, float]]) -> mujoco.MjsBody:
+def _add_bird_intruder(spec: mujoco.MjSpec, object_id: int, ispec: IntruderSpec,
+                       look: IntruderLook) -> mujoco.MjsBody:
     bp = bird_params(ispec.species)
     L = bp.body_length_m
     root = spec.worldbody.add_body(name=f"intruder_{object_id}", mocap=True, pos=[0, 0, -100])
-    tone = rng.uniform(0.9, 1.1)
-    body_rgba = list(np.clip(np.array(bp.body_rgba[:3]) * tone, 0, 1)) + [1.0]
-    wing_rgba = list(np.clip(np.array(bp.wing_rgba[:3]) * tone, 0, 1)) + [1.0]
+    body_rgba, wing_rgba = _bird_colours(ispec, look)
     half_w = 0.11 * L
     root.add_geom(name=f"intruder_{object_id}_torso", type=_G.mjGEOM_ELLIPSOID, size=[0.3 * L, half_w, 0.1 * L],
                   rgba=body_rgba, **_NOCOLLIDE)
@@ -615,10 +685,6 @@ def _add_bird_intruder(spec: mujoco.MjSpec, object_id: int, ispec: IntruderSpec,
                   pos=[-0.36 * L, 0, 0.0], rgba=wing_rgba, **_NOCOLLIDE)
     half_span = bp.wingspan_m / 2 - half_w
     chord = bp.chord_m
-    flap_hz = bp.flap_hz * rng.uniform(0.95, 1.05)
-    phase = rng.uniform(0, 2 * np.pi)
-    amp = math.radians(bp.flap_amplitude_deg)
-    bias = math.radians(10.0)  # mean dihedral: wings slightly raised over the stroke
     for side, sgn in (("left", 1.0), ("right", -1.0)):
         # Right wing's hinge axis is −x, so the same angle raises both wings symmetrically.
         wing = _part_body(root, f"intruder_{object_id}_wing_{side}", [0.05 * L, sgn * half_w, 0.03 * L],
@@ -626,8 +692,84 @@ def _add_bird_intruder(spec: mujoco.MjSpec, object_id: int, ispec: IntruderSpec,
         wing.add_geom(name=f"intruder_{object_id}_wing_{side}_geom", type=_G.mjGEOM_BOX,
                       size=[chord / 2, half_span / 2, max(0.01 * chord, 0.002)],
                       pos=[0, sgn * half_span / 2, 0], rgba=wing_rgba, **_NOCOLLIDE)
-        motions.append((wing.name + "_hinge", bias, amp, 2 * np.pi * flap_hz, phase, 0.0))
     return root
+
+
+def intruder_radius_m(kind: IntruderKind, ispec: IntruderSpec) -> float:
+    """Radius of an intruder's bounding sphere for separation (m): a UAV's rotor-tip diagonal / 2, a bird's
+    wingspan / 2."""
+    if kind is IntruderKind.UAV:
+        return float(ispec.size_m) / 2.0
+    return bird_params(ispec.species).wingspan_m / 2.0
+
+
+def _draw_intruders(scenario: Scenario, nominal: NominalPath, streams: SeedStreams,
+                    source: str) -> list[tuple[IntruderMember, IntruderKind, IntruderLook]]:
+    """Every intruder body in object-id order with its trajectory and look, from the run streams. Per
+    ``IntruderSpec`` its own generator is drawn in this order: the trajectory (wandering, flock offsets), then each
+    member's look."""
+    out: list[tuple[IntruderMember, IntruderKind, IntruderLook]] = []
+    next_id = 1
+    for i, ispec in enumerate(scenario.intruders):
+        key = f"intruders[{i}]"
+        try:
+            kind = IntruderKind(ispec.kind)
+        except ValueError:
+            raise ScenarioError(source, f"{key}.kind", "'uav' or 'bird'", ispec.kind) from None
+        if kind is IntruderKind.UAV and not ispec.size_m > 0:
+            raise ScenarioError(source, f"{key}.size_m", "a rotor-tip diagonal > 0 m", ispec.size_m)
+        rng = _rng(streams.intruders[i])
+        trajs = build_trajectories(ispec, nominal, rng, scenario.duration_s, source=source, key=key)
+        for m, traj in enumerate(trajs):
+            look = _draw_look(kind, rng)
+            out.append((IntruderMember(next_id, ispec, traj, m, spec_index=i), kind, look))
+            next_id += 1
+    return out
+
+
+def _part_motion(model: mujoco.MjModel, motions: list[tuple[str, float, float, float, float, float]]) -> PartMotion:
+    j_ids = [model.joint(m[0]).id for m in motions]
+    return PartMotion(
+        qpos_adr=np.array([model.jnt_qposadr[j] for j in j_ids], dtype=np.int64),
+        dof_adr=np.array([model.jnt_dofadr[j] for j in j_ids], dtype=np.int64),
+        offset_rad=np.array([m[1] for m in motions], float),
+        amplitude_rad=np.array([m[2] for m in motions], float),
+        omega_radps=np.array([m[3] for m in motions], float),
+        phase_rad=np.array([m[4] for m in motions], float),
+        rate_radps=np.array([m[5] for m in motions], float),
+    )
+
+
+def _motions(drawn: list[tuple[IntruderMember, IntruderKind, IntruderLook]]) -> list:
+    motions: list[tuple[str, float, float, float, float, float]] = []
+    for member, kind, look in drawn:
+        if kind is IntruderKind.UAV:
+            motions += _uav_motions(member.object_id, look)
+        else:
+            motions += _bird_motions(member.object_id, member.spec, look)
+    return motions
+
+
+def reseed_world(world: World, run_seed: int) -> World:
+    """``world`` flown with another run seed, without recompiling: the intruders' trajectories (wandering, flock
+    offsets), rotor / wing-beat phases and bird tones are drawn again from ``run_seed``'s streams and written into
+    the model (``geom_rgba``) and the part motion; texture, sky and structures stay. The returned World shares
+    ``model`` and ``spec`` with ``world`` (the model is changed in place)."""
+    scenario = world.scenario
+    source = scenario.source or f"<scenario {scenario.name}>"
+    streams = SeedStreams.from_seeds(world.world_seed, run_seed, len(scenario.intruders))
+    drawn = _draw_intruders(scenario, world.nominal, streams, source)
+    model = world.model
+    bodies = []
+    for (member, kind, look), old in zip(drawn, world.intruders, strict=True):
+        bodies.append(IntruderBody(member, kind, old.body_id, old.mocap_id))
+        if kind is IntruderKind.BIRD:
+            body_rgba, wing_rgba = _bird_colours(member.spec, look)
+            for names, rgba in ((BIRD_BODY_GEOMS, body_rgba), (BIRD_WING_GEOMS, wing_rgba)):
+                for n in names:
+                    model.geom_rgba[model.geom(f"intruder_{member.object_id}_{n}").id] = rgba
+    return dataclasses.replace(world, seed=int(run_seed), streams=streams, intruders=tuple(bodies),
+                               parts=_part_motion(model, _motions(drawn)))
 
 
 def check_rates(scenario: Scenario) -> dict[str, int]:
@@ -649,16 +791,27 @@ def check_rates(scenario: Scenario) -> dict[str, int]:
     return out
 
 
-def build_world(scenario: Scenario, seed: int | None = None) -> World:
-    """Compile ``scenario`` into a MuJoCo world; ``seed`` (default ``scenario.seed``) drives every random choice.
+def scenario_world_seed(scenario: Scenario) -> int:
+    """The world seed of ``scenario``: ``world.seed``, or the scenario's ``seed`` when that is unset."""
+    ws = getattr(scenario.world, "seed", None)
+    return int(scenario.seed if ws is None else ws)
+
+
+def build_world(scenario: Scenario, seed: int | None = None, *, world_seed: int | None = None) -> World:
+    """Compile ``scenario`` into a MuJoCo world.
+
+    ``seed``: the run seed (default ``scenario.seed``): intruder trajectories (wandering, flock offsets) and looks,
+    and the IMU, camera and wind streams the simulation takes from ``World.streams``. ``world_seed`` (default
+    ``scenario_world_seed(scenario)``): ground texture, sky and structures (``SeedStreams``).
 
     Raises ScenarioError / ValueError naming the offending field for inconsistent inputs (rates that do not divide
     the physics rate, a degenerate encounter, ...).
     """
     seed = int(scenario.seed if seed is None else seed)
+    world_seed = scenario_world_seed(scenario) if world_seed is None else int(world_seed)
     source = scenario.source or f"<scenario {scenario.name}>"
     check_rates(scenario)
-    streams = SeedStreams.from_seed(seed, len(scenario.intruders))
+    streams = SeedStreams.from_seeds(world_seed, seed, len(scenario.intruders))
     nominal = NominalPath(scenario.ego, source=source)
 
     spec = mujoco.MjSpec()
@@ -672,27 +825,12 @@ def build_world(scenario: Scenario, seed: int | None = None) -> World:
                     scenario.duration_s), scenario.world.ground_size_m / 2)
     _add_ego(spec, scenario)
 
-    members: list[tuple[IntruderMember, IntruderKind]] = []
-    motions: list[tuple[str, float, float, float, float, float]] = []
-    next_id = 1
-    for i, ispec in enumerate(scenario.intruders):
-        key = f"intruders[{i}]"
-        try:
-            kind = IntruderKind(ispec.kind)
-        except ValueError:
-            raise ScenarioError(source, f"{key}.kind", "'uav' or 'bird'", ispec.kind) from None
-        if kind is IntruderKind.UAV and not ispec.size_m > 0:
-            raise ScenarioError(source, f"{key}.size_m", "a rotor-tip diagonal > 0 m", ispec.size_m)
-        rng = _rng(streams.intruders[i])
-        trajs = build_trajectories(ispec, nominal, rng, scenario.duration_s, source=source, key=key)
-        for m, traj in enumerate(trajs):
-            oid = next_id
-            next_id += 1
-            if kind is IntruderKind.UAV:
-                _add_uav_intruder(spec, oid, ispec, rng, motions)
-            else:
-                _add_bird_intruder(spec, oid, ispec, rng, motions)
-            members.append((IntruderMember(oid, ispec, traj, m), kind))
+    drawn = _draw_intruders(scenario, nominal, streams, source)
+    for member, kind, look in drawn:
+        if kind is IntruderKind.UAV:
+            _add_uav_intruder(spec, member.object_id, member.spec)
+        else:
+            _add_bird_intruder(spec, member.object_id, member.spec, look)
 
     model = spec.compile()
 
@@ -700,7 +838,7 @@ def build_world(scenario: Scenario, seed: int | None = None) -> World:
     jnt = model.joint("ego_free")
     bodies = []
     by_body: dict[int, tuple[int, IntruderKind]] = {}
-    for member, kind in members:
+    for member, kind, _ in drawn:
         bid = model.body(f"intruder_{member.object_id}").id
         bodies.append(IntruderBody(member, kind, bid, int(model.body_mocapid[bid])))
     # Every descendant of an intruder root maps to its id (body_rootid is the world child it hangs from).
@@ -709,20 +847,10 @@ def build_world(scenario: Scenario, seed: int | None = None) -> World:
         root = int(model.body_rootid[b])
         if root in root_to:
             by_body[b] = root_to[root]
-    names = [m[0] for m in motions]
-    j_ids = [model.joint(n).id for n in names]
-    parts = PartMotion(
-        qpos_adr=np.array([model.jnt_qposadr[j] for j in j_ids], dtype=np.int64),
-        dof_adr=np.array([model.jnt_dofadr[j] for j in j_ids], dtype=np.int64),
-        offset_rad=np.array([m[1] for m in motions], float),
-        amplitude_rad=np.array([m[2] for m in motions], float),
-        omega_radps=np.array([m[3] for m in motions], float),
-        phase_rad=np.array([m[4] for m in motions], float),
-        rate_radps=np.array([m[5] for m in motions], float),
-    )
     return World(
         scenario=scenario, seed=seed, streams=streams, spec=spec, model=model, nominal=nominal, ego_body_id=ego_id,
         ego_qpos_adr=int(jnt.qposadr[0]), ego_dof_adr=int(jnt.dofadr[0]),
         actuator_ids=tuple(model.actuator(f"motor_{i}").id for i in range(4)), intruders=tuple(bodies),
-        parts=parts, object_ids_by_body=by_body,
+        parts=_part_motion(model, _motions(drawn)), object_ids_by_body=by_body, world_seed=world_seed,
+        ego_collision_geom_id=int(model.geom("ego_collision").id),
     )

@@ -8,7 +8,7 @@ import pytest
 from detector.base import make_detector
 from detector.baselines import HomographyGmmDetector, Mog2Detector, OracleDetector
 from detector.evaluation import SyntheticConfig, evaluate_sequences, sequence_from_frames, synthetic_sequence
-from detector.types import FrameMotion
+from detector.types import Box, CameraFrame, CameraIntrinsics, FrameMotion, GroundTruthObject, IntruderKind
 
 
 def test_registry_builds_baselines():
@@ -55,3 +55,23 @@ def test_oracle_returns_ground_truth_and_refuses_bare_images():
                                                                     key=lambda b: (b.x0, b.y0))
     with pytest.raises(ValueError, match="expected ground truth"):
         det.process(frames[5].gray, None)
+
+
+def test_oracle_on_physics_only_frames_fills_the_ground_truth_boxes():
+    """Frames without images (Simulation(render=False)): boxes from frame.objects, mask = the filled boxes at the
+    intrinsics' size; min_area_px still filters; a frame with neither ids nor intrinsics is refused."""
+    intr = CameraIntrinsics.from_hfov(64, 48, 70.0)
+    objects = (GroundTruthObject(1, IntruderKind.UAV, Box(10, 5, 14, 8, 20), 40.0, (12.0, 6.5), 20),
+               GroundTruthObject(2, IntruderKind.BIRD, Box(30, 20, 30, 20, 1), 90.0, (30.0, 20.0), 1))
+    frame = CameraFrame(index=3, t_s=0.1, gray=np.empty((0, 0), np.uint8), objects=objects, intrinsics=intr)
+    out = OracleDetector().process(frame, None)
+    assert out.mask.shape == (48, 64) and out.mask.dtype == bool
+    assert out.boxes == (Box(10, 5, 14, 8, 20), Box(30, 20, 30, 20, 1))
+    want = np.zeros((48, 64), bool)
+    want[5:9, 10:15] = True
+    want[20, 30] = True
+    np.testing.assert_array_equal(out.mask, want)
+    assert out.stats.foreground_px == 21 and out.stats.boxes == 2
+    assert OracleDetector(min_area_px=2).process(frame, None).boxes == (Box(10, 5, 14, 8, 20),)
+    with pytest.raises(ValueError, match="expected ground truth"):
+        OracleDetector().process(CameraFrame(index=0, t_s=0.0, gray=np.empty((0, 0), np.uint8)), None)

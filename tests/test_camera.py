@@ -189,7 +189,7 @@ def test_render_false_keeps_geometry():
     assert [o.object_id for o in frame.objects] == [1]  # 2 is behind the camera
     approx, exact = frame.objects[0].box, rendered.objects[0].box
     assert approx.x0 <= exact.x0 and approx.y0 <= exact.y0 and approx.x1 >= exact.x1 and approx.y1 >= exact.y1
-    assert frame.objects[0].visible_px == 0
+    assert frame.objects[0].visible_px >= rendered.objects[0].visible_px > 0  # spheres bound the silhouette
 
 
 @pytest.mark.render

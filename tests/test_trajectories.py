@@ -143,3 +143,35 @@ def test_heading_quat_points_body_x_along_velocity(v):
     x_body = quat_to_matrix(q)[:, 0]
     np.testing.assert_allclose(x_body, np.array(v) / np.linalg.norm(v), atol=1e-12)
     assert quat_to_matrix(q)[2, 1] == pytest.approx(0.0, abs=1e-12)  # no roll: body y stays horizontal
+
+
+def test_wander_is_defined_long_after_its_horizon_whatever_is_asked_first():
+    """Birds keep wandering at 10 × the horizon (they froze 1 s after it before), continuously across the horizon,
+    and the continuation is the same function of the seed whichever times are asked for first."""
+    spec = WanderSpec(center_m=(0.0, 0.0, 30.0), radius_m=20.0, speed_mps=8.0)
+    horizon = 5.0
+    a = wander_trajectory(spec, np.random.default_rng(11), horizon)
+    b = wander_trajectory(spec, np.random.default_rng(11), horizon)
+    late = 10 * horizon
+    pb_late, vb_late = b.state(late)  # b: the far future first
+    ts = np.arange(0.0, late + 1e-9, 0.01)
+    pa = np.array([a.state(t)[0] for t in ts])
+    va = np.array([a.state(t)[1] for t in ts])
+    np.testing.assert_array_equal(pa[-1], pb_late)
+    np.testing.assert_array_equal(va[-1], vb_late)
+    np.testing.assert_array_equal(np.array([b.state(t)[0] for t in ts]), pa)
+    np.testing.assert_allclose(np.hypot(va[:, 0], va[:, 1]), spec.speed_mps, rtol=1e-6)  # never at rest
+    step = np.linalg.norm(np.diff(pa, axis=0), axis=1)
+    assert step.max() < 1.5 * spec.speed_mps * 0.01  # continuous, also across the horizon + 1 s
+    late_part = pa[ts > horizon + 2.0]
+    assert np.hypot(late_part[:, 0], late_part[:, 1]).max() < 1.5 * spec.radius_m  # still homing to the centre
+    assert np.ptp(late_part[:, 0]) > spec.radius_m / 2  # and really moving about
+
+
+def test_wander_within_its_horizon_does_not_depend_on_the_continuation():
+    spec = WanderSpec(center_m=(5.0, 0.0, 20.0), radius_m=10.0, speed_mps=6.0)
+    short = wander_trajectory(spec, np.random.default_rng(2), 3.0)
+    short.state(40.0)  # generating the continuation changes nothing before the horizon
+    fresh = wander_trajectory(spec, np.random.default_rng(2), 3.0)
+    for t in np.arange(0.0, 4.0, 0.013):
+        np.testing.assert_array_equal(short.state(t)[0], fresh.state(t)[0])

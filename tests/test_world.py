@@ -33,10 +33,12 @@ from scenarios.schema import (
 from sim.models import BIRDS, QUADROTOR, UAV_INTRUDER
 from sim.world import (
     STRUCTURE_CLEARANCE_M,
+    SeedStreams,
     _cube_face_directions,
     build_world,
     check_rates,
     ground_texture,
+    intruder_radius_m,
     sky_texture,
 )
 
@@ -171,10 +173,14 @@ def test_structures_are_seeded_and_keep_clear_of_the_path():
         return np.array([m.geom_pos[g][:2] for g in keep])
 
     a, b = structure_xy(build_world(sc)), structure_xy(build_world(sc))
-    c = structure_xy(build_world(sc, seed=12))
+    c = structure_xy(build_world(sc, world_seed=12))
+    run_seed_only = structure_xy(build_world(sc, seed=12))  # the run seed never moves a structure
     assert len(a) == 21
     np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(a, run_seed_only)
     assert not np.allclose(a, c)
+    from_field = structure_xy(build_world(dataclasses.replace(sc, world=dataclasses.replace(sc.world, seed=12))))
+    np.testing.assert_array_equal(c, from_field)
     path = np.array([[8.0 * t, 0.0] for t in np.linspace(0, sc.duration_s, 100)])
     dmin = np.min(np.linalg.norm(a[:, None, :] - path[None], axis=2), axis=1)
     assert dmin.min() >= STRUCTURE_CLEARANCE_M - 8.0 * sc.duration_s / 99
@@ -272,3 +278,45 @@ def test_forward_camera_sees_horizon_and_textured_ground():
     assert bottom[:, 1].mean() > bottom[:, 2].mean()  # ground is green/brown, not blue
     assert bottom.mean(axis=1).std() > 8.0  # and textured
     assert np.abs(a[-60:] - b[-60:]).mean() > 3.0
+
+
+def test_world_and_run_seeds_split_the_streams_at_the_same_spawn_positions():
+    """World seed == run seed gives exactly today's single-seed streams; otherwise texture, sky and structures come
+    from the world seed and intruders, IMU, camera and wind from the run seed."""
+    def key(ss):
+        return ss.entropy, tuple(ss.spawn_key)
+
+    one, split = SeedStreams.from_seed(7, 2), SeedStreams.from_seeds(7, 7, 2)
+    for f in ("texture", "sky", "structures", "imu", "camera", "wind"):
+        assert key(getattr(one, f)) == key(getattr(split, f))
+    assert [key(s) for s in one.intruders] == [key(s) for s in split.intruders]
+    world, run, mixed = SeedStreams.from_seed(7, 1), SeedStreams.from_seed(9, 1), SeedStreams.from_seeds(7, 9, 1)
+    for f in ("texture", "sky", "structures"):
+        assert key(getattr(mixed, f)) == key(getattr(world, f))
+    for f in ("imu", "camera", "wind"):
+        assert key(getattr(mixed, f)) == key(getattr(run, f))
+    assert key(mixed.intruders[0]) == key(run.intruders[0])
+
+
+def test_only_the_ego_box_ground_and_structures_collide():
+    sc = _scenario(world=dataclasses.replace(SMALL_WORLD, structures=StructuresConfig(trees=2, buildings=2, poles=2)),
+                   intruders=(IntruderSpec(kind="uav", trajectory=_encounter()),
+                              IntruderSpec(kind="bird", count=2, trajectory=TrajectorySpec(
+                                  TrajectoryType.WANDER, wander=WanderSpec((30.0, 0.0, 30.0))))))
+    w = build_world(sc)
+    m = w.model
+    colliding = {m.geom(g).name for g in range(m.ngeom) if m.geom_contype[g] or m.geom_conaffinity[g]}
+    assert "ego_collision" in colliding and "ground" in colliding
+    assert w.ego_collision_geom_id == m.geom("ego_collision").id
+    others = colliding - {"ego_collision", "ground"}
+    assert others and all(n.startswith(("tree_", "building_", "pole_")) for n in others), others
+    for g in range(m.ngeom):  # intruders (every part) and the ego's visual geoms collide with nothing
+        if m.geom(g).name.startswith(("intruder_", "ego_")) and m.geom(g).name != "ego_collision":
+            assert m.geom_contype[g] == 0 and m.geom_conaffinity[g] == 0, m.geom(g).name
+
+
+def test_intruder_radius_is_half_the_rotor_diagonal_or_the_wingspan():
+    uav = IntruderSpec(kind="uav", size_m=1.2, trajectory=_encounter())
+    bird = IntruderSpec(kind="bird", species=BirdSpecies.GULL, trajectory=_encounter())
+    assert intruder_radius_m(IntruderKind.UAV, uav) == pytest.approx(0.6)
+    assert intruder_radius_m(IntruderKind.BIRD, bird) == pytest.approx(BIRDS[BirdSpecies.GULL].wingspan_m / 2)
