@@ -207,11 +207,15 @@ class WindConfig:
 
 @dataclass(frozen=True)
 class WorldConfig:
+    """The world a scenario is flown in. ``seed``: the world seed (terrain texture, sky, structures); None: the
+    scenario's ``seed``. The run seed (``Scenario.seed`` or ``--seed``) never changes the world."""
+
     ground_size_m: float = 2000.0
     texture_px: int = 2048
     clouds: bool = True
     structures: StructuresConfig = field(default_factory=StructuresConfig)
     wind: WindConfig = field(default_factory=WindConfig)
+    seed: int | None = None
 
 
 @dataclass(frozen=True)
@@ -345,6 +349,7 @@ RULES: dict[tuple[type, str], Rule] = {
     (StructuresConfig, "area_m"): _in("an area side", 1.0, 20000.0, "m"),
     (WorldConfig, "ground_size_m"): _in("a ground size", 50.0, 20000.0, "m"),
     (WorldConfig, "texture_px"): _in("a texture size", 64, 8192, "px", integer=True),
+    (WorldConfig, "seed"): _in("a seed", 0, 2**63 - 1, integer=True, none_ok=True, text="0..2**63-1"),
     (WindConfig, "mean_mps"): _norm_at_most("a mean wind", 30.0, "m/s"),
     (WindConfig, "gust_std_mps"): _in("a gust std", 0.0, 15.0, "m/s"),
     (WindConfig, "gust_time_constant_s"): _in("a time constant", 0.01, 600.0, "s"),

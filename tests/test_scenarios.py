@@ -32,8 +32,11 @@ STARTER_LIBRARY = {
 }
 #: The same encounters under a cloudy sky (README "Scenarios").
 CLOUDY_LIBRARY = {"crossing_uav_clouds", "bird_crossing_clouds", "yaw_sweep_crossing_clouds",
-                  "accel_pitch_head_on_clouds"}  # fmt: skip
-EXPECTED_LIBRARY = STARTER_LIBRARY | CLOUDY_LIBRARY
+                  "accel_pitch_head_on_clouds", "cc_crossing_uav_clouds"}  # fmt: skip
+#: Collision courses for the closed loop (README "Closed loop"): unequipped, each ends in an NMAC or a collision.
+COLLISION_COURSE_LIBRARY = {"cc_head_on_uav", "cc_crossing_uav", "cc_converging_uav", "cc_crow_converging",
+                            "cc_gull_head_on", "cc_yaw_crossing", "cc_two_intruders"}  # fmt: skip
+EXPECTED_LIBRARY = STARTER_LIBRARY | CLOUDY_LIBRARY | COLLISION_COURSE_LIBRARY
 
 
 def test_library_has_exactly_the_starter_names_and_their_cloudy_twins():
@@ -55,7 +58,7 @@ def test_library_scenario_loads_with_defaults_and_round_trips(name):
     assert isinstance(sc, Scenario)
     assert sc.name == name
     assert sc.description.strip(), "every library scenario has a description line"
-    assert 8.0 <= sc.duration_s <= 12.0
+    assert 8.0 <= sc.duration_s <= 13.0
     assert (sc.ego.camera.width_px, sc.ego.camera.height_px, sc.ego.camera.rate_hz) == (640, 480, 30.0)
     assert sc.intruders
     assert sc.source == str(library_path(name))
