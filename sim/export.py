@@ -10,7 +10,6 @@ from __future__ import annotations
 import dataclasses
 import importlib.metadata
 import platform
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,6 +17,7 @@ import cv2
 import numpy as np
 
 from detector.errors import UavtbError
+from detector.progress import progress_bar
 from detector.recording import RecordingWriter
 from detector.types import CameraFrame, IntruderKind
 from scenarios.loader import override_duration, scenario_to_dict
@@ -131,15 +131,6 @@ def verify_video(path: Path) -> int:
     return n
 
 
-def _progress(total: int, desc: str, enabled: bool):
-    from tqdm import tqdm
-
-    # in a log (stderr not a terminal) a redraw every few seconds, not the terminal's ten per second
-    interactive = sys.stderr.isatty()
-    return tqdm(total=total, desc=desc, unit="frame", file=sys.stderr, disable=not enabled, leave=False,
-                dynamic_ncols=True, mininterval=0.1 if interactive else 5.0)
-
-
 def run_and_write(
     scenario: Scenario,
     *,
@@ -181,7 +172,7 @@ def run_and_write(
             if not video.isOpened():
                 raise VideoWriteError(f"{video_path}: expected an MP4 writer (OpenCV 'mp4v'), found none available")
         try:
-            with _progress(n, f"{sc.name}", progress) as bar:
+            with progress_bar(n, sc.name, enabled=progress) as bar:
                 for _ in range(n):
                     step = sim.step_frame()
                     frame = step.frame
