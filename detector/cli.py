@@ -2,10 +2,14 @@
 
 * ``uavtb detect RECORDING --detector NAME --out DIR``: ``DIR/masks/NNNNNN.png`` (0/255 final masks),
   ``DIR/boxes.csv`` (frame, t_s, x0, y0, x1, y1, area_px; inclusive pixel bounds), ``DIR/detections.mp4``
-  (the gray frames with detection boxes in red and ground-truth boxes in green), and a summary on stdout.
+  (the gray frames with detection boxes in red and ground-truth boxes in green), and a summary on stdout. ``DIR``
+  must lie outside the recording (its own ``masks/`` are the ground truth).
 * ``uavtb eval RECORDING... --detectors sw,sw-carry,gmm,mog2,homo [--motion imu|truth] [--json FILE]
-  [--warmup N]``: a Markdown table per recording and pooled (precision, recall, F, object detection rate, false
-  alarms per frame, ego-motion RMS, frames/s); with ``fixed`` and ``rtl`` both listed, their agreement too.
+  [--warmup N]``: a Markdown table per recording (headed by its path, with its scenario and seed) and pooled
+  (precision, recall, F, object detection rate, false alarms per frame, ego-motion RMS, steady-state frames/s:
+  the warm-up frames are not timed); with ``fixed`` and ``rtl`` both listed, their agreement too.
+
+Both show a progress bar on stderr (and the RTL core's first build its own), unless ``--no-progress``.
 
 Motion (``--motion``): ``imu`` (default) runs the two-EKF estimator on the recording's IMU log; ``truth`` gives the
 detectors the recorded true shift, to tell estimator errors from detector errors.
@@ -22,6 +26,7 @@ import cv2
 import numpy as np
 
 from detector.base import detector_names
+from detector.errors import RecordingError
 from detector.evaluation import (
     MotionSource,
     display_name,
@@ -30,6 +35,7 @@ from detector.evaluation import (
     markdown_report,
     sequence_from_recording,
 )
+from detector.progress import add_progress_flag, progress_enabled
 
 
 def _detector_list(text: str) -> list[str]:
@@ -71,6 +77,7 @@ def add_commands(subparsers) -> None:
     p.add_argument("--motion", choices=[m.value for m in MotionSource], default=MotionSource.IMU.value,
                    help="ego-motion from the IMU EKF (default) or the recorded true shift")
     p.add_argument("--no-video", action="store_true", help="skip the annotated MP4")
+    add_progress_flag(p)
     p.set_defaults(func=cmd_detect)
 
     p = subparsers.add_parser("eval", help="score detectors on recordings (Markdown tables, optional JSON)")
@@ -82,12 +89,14 @@ def add_commands(subparsers) -> None:
     p.add_argument("--warmup", type=non_negative_int, default=10, metavar="N",
                    help="frames not scored at the start of each recording (default 10)")
     p.add_argument("--json", type=Path, default=None, metavar="FILE", help="also write the figures as JSON")
+    add_progress_flag(p)
     p.set_defaults(func=cmd_eval)
 
 
 def cmd_eval(args) -> int:
     seqs = [sequence_from_recording(p) for p in args.recordings]
-    ev = evaluate_sequences(seqs, args.detectors, MotionSource(args.motion), args.warmup)
+    with progress_enabled(not args.no_progress):
+        ev = evaluate_sequences(seqs, args.detectors, MotionSource(args.motion), args.warmup)
     print(markdown_report(ev), end="")
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
@@ -96,9 +105,20 @@ def cmd_eval(args) -> int:
     return 0
 
 
+def check_outside(out: Path, recording: Path) -> None:
+    """Raise RecordingError when the output folder ``out`` is the recording folder or lies inside it (writing
+    there would overwrite the recording's files, e.g. its ground-truth ``masks/``)."""
+    o, r = out.resolve(), recording.resolve()
+    if o == r or r in o.parents:
+        raise RecordingError(f"--out {out}: expected a folder outside the recording {recording} (it would "
+                             f"overwrite the recording's ground-truth masks), found "
+                             f"{'the recording itself' if o == r else 'a folder inside it'}")
+
+
 def cmd_detect(args) -> int:
-    seq = sequence_from_recording(args.recording)
     out: Path = args.out
+    check_outside(out, args.recording)
+    seq = sequence_from_recording(args.recording)
     (out / "masks").mkdir(parents=True, exist_ok=True)
     name = args.detector
     state = {"writer": None, "boxes": 0, "frames": 0}
@@ -130,15 +150,17 @@ def cmd_detect(args) -> int:
         state["writer"].write(img)
 
     try:
-        ev = evaluate_sequences([seq], [name], MotionSource(args.motion), warmup_frames=10, on_frame=on_frame)
+        with progress_enabled(not args.no_progress):
+            ev = evaluate_sequences([seq], [name], MotionSource(args.motion), warmup_frames=10, on_frame=on_frame)
     finally:
         boxes_f.close()
         if state["writer"] is not None:
             state["writer"].release()
     run = ev.runs[seq.name][name]
     s = run.score
-    print(f"{display_name(name)} on {seq.name}: {state['frames']} frames, {state['boxes']} boxes, "
-          f"{run.fps:.1f} frames/s; precision {s.precision:.3f}, recall {s.recall:.3f}, F {s.f_measure:.3f} "
+    about = f" ({seq.info.description})" if seq.info.description else ""
+    print(f"{display_name(name)} on {seq.name}{about}: {state['frames']} frames, {state['boxes']} boxes, "
+          f"{run.fps:.1f} frames/s (steady state); precision {s.precision:.3f}, recall {s.recall:.3f}, F {s.f_measure:.3f} "
           f"(after 10 warm-up frames)")
     print(f"wrote {out / 'masks'}/, {out / 'boxes.csv'}" + ("" if args.no_video else f", {out / 'detections.mp4'}"))
     return 0

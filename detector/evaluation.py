@@ -3,8 +3,10 @@
 ``evaluate_sequences`` runs every named detector frame by frame over each sequence (each frame is read once and
 given to all detectors), with the motion from the IMU EKF (``MotionSource.IMU``, the default) or the recorded true
 shift (``MotionSource.TRUTH``, to tell estimator errors from detector errors), scores them (detector/scoring.py),
-measures frames/s of ``process`` alone, and optionally compares pairs of detectors mask by mask and box by box
-(``fixed~rtl`` whenever both run).
+measures the steady-state frames/s of ``process`` alone (over the scored frames: the warm-up frames, in which the
+model is initialised and the numba kernels are compiled on first use, are not timed), and optionally compares
+pairs of detectors mask by mask and box by box (``fixed~rtl`` whenever both run). Results are keyed by the
+sequence's name: a recording's path.
 
 ``synthetic_sequence`` makes a textured background translated by smooth IMU-like sub-pixel motion, with small moving
 objects and sensor noise, with exact ground truth: used by the unit tests and the benchmark.
@@ -23,6 +25,7 @@ import numpy as np
 
 from detector.base import make_detector
 from detector.errors import RecordingError
+from detector.progress import progress_bar
 from detector.scoring import DetectionScore, DetectionScorer, MotionError, motion_error, pool_scores
 from detector.types import (
     Box,
@@ -172,14 +175,32 @@ def _rotation_xyz(pitch_rad: float, yaw_rad: float, roll_rad: float) -> np.ndarr
 
 # ------------------------------------------------------------------------------------------------- sequences
 @dataclass(frozen=True)
+class SourceInfo:
+    """What a sequence was made from, where known: the scenario name ("" when unknown: a real flight, a synthetic
+    sequence) and the seed it was flown with."""
+
+    scenario_name: str = ""
+    seed: int | None = None
+
+    @property
+    def description(self) -> str:
+        """``scenario NAME, seed N`` (the parts known), or ""."""
+        parts = ([f"scenario {self.scenario_name}"] if self.scenario_name else []) + (
+            [f"seed {self.seed}"] if self.seed is not None else [])
+        return ", ".join(parts)
+
+
+@dataclass(frozen=True)
 class FrameSource:
-    """What the evaluator runs on: a name, a frame iterator factory, per-frame IMU-estimated motion (or None)."""
+    """What the evaluator runs on: a name (the key of its results: a recording's path), a frame iterator factory,
+    per-frame IMU-estimated motion (or None), and what it was made from (``info``)."""
 
     name: str
     n_frames: int
     frames: Callable[[], Iterator[CameraFrame]]  # a fresh iterator over the frames per call
     imu_motions: tuple[FrameMotion, ...] | None = None
     has_ground_truth: bool = True  # instance masks present (the oracle and the pixel scores need them)
+    info: SourceInfo = SourceInfo()
 
 
 def sequence_from_frames(name: str, frames: Sequence[CameraFrame],
@@ -189,19 +210,20 @@ def sequence_from_frames(name: str, frames: Sequence[CameraFrame],
 
 
 def sequence_from_recording(path) -> FrameSource:
-    """Open a recording (raises RecordingError when malformed) and run the IMU EKF over its IMU log."""
+    """Open a recording (raises RecordingError when malformed) and run the IMU EKF over its IMU log. The source is
+    named by the recording's path (two recordings of one scenario, e.g. with other seeds, stay apart)."""
     from detector.egomotion import estimate_recording_motions
     from detector.recording import read_recording
 
     rec = read_recording(path)
     motions = tuple(estimate_recording_motions(rec))
-    name = rec.scenario_name or str(path)
 
     def frames() -> Iterator[CameraFrame]:
         for i in range(rec.n_frames):
             yield rec.frame(i)
 
-    return FrameSource(name, rec.n_frames, frames, motions, has_ground_truth=rec.has_masks)
+    return FrameSource(str(path), rec.n_frames, frames, motions, has_ground_truth=rec.has_masks,
+                       info=SourceInfo(rec.scenario_name, rec.seed))
 
 
 # ------------------------------------------------------------------------------------------------- evaluation
@@ -218,16 +240,21 @@ class Agreement:
 
 @dataclass(frozen=True)
 class DetectorRun:
-    """One detector on one sequence: its score and speed (frames / total process time)."""
+    """One detector on one sequence: its score, the frames it processed, and its steady-state speed:
+    ``timed_frames`` (the frames after the warm-up) took ``process_time_s`` of ``process`` in all."""
 
     detector: str
     score: DetectionScore
     frames: int
+    timed_frames: int
     process_time_s: float
 
     @property
     def fps(self) -> float:
-        return self.frames / self.process_time_s if self.process_time_s > 0 else float("inf")
+        """Steady-state frames/s (warm-up excluded); NaN when no frame was timed."""
+        if self.timed_frames == 0:
+            return float("nan")
+        return self.timed_frames / self.process_time_s if self.process_time_s > 0 else float("inf")
 
 
 @dataclass(frozen=True)
@@ -238,6 +265,7 @@ class Evaluation:
     motion_source: MotionSource
     warmup_frames: int
     runs: dict[str, dict[str, DetectorRun]] = field(default_factory=dict)  # sequence → detector → run
+    sources: dict[str, SourceInfo] = field(default_factory=dict)  # sequence → what it was made from
     motion_errors: dict[str, MotionError | None] = field(default_factory=dict)  # sequence → estimator error
     agreement: dict[str, Agreement] = field(default_factory=dict)  # "a~b" → pooled agreement
 
@@ -245,8 +273,11 @@ class Evaluation:
         return pool_scores([r[detector].score for r in self.runs.values()])
 
     def pooled_fps(self, detector: str) -> float:
-        frames = sum(r[detector].frames for r in self.runs.values())
+        """Steady-state frames/s over every sequence's timed frames (warm-up excluded); NaN when none."""
+        frames = sum(r[detector].timed_frames for r in self.runs.values())
         t = sum(r[detector].process_time_s for r in self.runs.values())
+        if frames == 0:
+            return float("nan")
         return frames / t if t > 0 else float("inf")
 
     def pooled_motion_error(self) -> MotionError | None:
@@ -272,9 +303,17 @@ def default_pairs(detectors: Sequence[str]) -> list[tuple[str, str]]:
 def evaluate_sequences(sequences: Sequence[FrameSource], detectors: Sequence[str],
                        motion_source: MotionSource = MotionSource.IMU, warmup_frames: int = 10,
                        pairs: Sequence[tuple[str, str]] | None = None, detector_params: dict | None = None,
-                       on_frame=None) -> Evaluation:
-    """Run and score ``detectors`` (registry names) on every sequence. ``detector_params``: name → kwargs.
-    ``on_frame(sequence, frame, {name: Detections})``: optional callback (e.g. for writing outputs)."""
+                       on_frame=None, progress: bool | None = None,
+                       clock: Callable[[], float] = time.perf_counter) -> Evaluation:
+    """Run and score ``detectors`` (registry names) on every sequence (each name once: results are keyed by it).
+    ``detector_params``: name → kwargs. ``on_frame(sequence, frame, {name: Detections})``: optional callback (e.g.
+    for writing outputs). ``progress``: a bar over all frames on stderr (None: as detector.progress's setting).
+
+    Scored and timed: the frames with index >= ``warmup_frames``; ``clock`` (seconds) times each ``process``."""
+    names = [s.name for s in sequences]
+    twice = [n for n in names if names.count(n) > 1]
+    if twice:
+        raise RecordingError(f"{twice[0]}: expected each recording once, found it {names.count(twice[0])} times")
     pairs = list(default_pairs(detectors) if pairs is None else pairs)
     for a, b in pairs:
         if a not in detectors or b not in detectors:
@@ -285,55 +324,74 @@ def evaluate_sequences(sequences: Sequence[FrameSource], detectors: Sequence[str
                                  f"(a real flight has none: leave the oracle out)")
     ev = Evaluation(tuple(detectors), motion_source, warmup_frames)
     pooled_agree = {f"{a}~{b}": [0, 0, 0, 0] for a, b in pairs}
-    for seq in sequences:
-        dets = {n: make_detector(n, **(detector_params or {}).get(n, {})) for n in detectors}
-        scorers = {n: DetectionScorer(warmup_frames) for n in detectors}
-        times = dict.fromkeys(detectors, 0.0)
-        true_motions: list[FrameMotion | None] = []
-        n = 0
-        for i, frame in enumerate(seq.frames()):
-            if motion_source is MotionSource.TRUTH:
-                if frame.true_motion is None:
-                    raise RecordingError(f"{seq.name}: frame {frame.index}: --motion truth: expected a recorded "
-                                         f"true shift (frames.csv dx_px, dy_px), found none")
-                motion = frame.true_motion
-            else:
-                if seq.imu_motions is None:
-                    raise RecordingError(f"{seq.name}: --motion imu: expected an IMU log, found none")
-                motion = seq.imu_motions[i]
-            true_motions.append(frame.true_motion)
-            out: dict[str, Detections] = {}
-            for name, det in dets.items():
-                t0 = time.perf_counter()
-                out[name] = det.process(frame, motion)
-                times[name] += time.perf_counter() - t0
-                scorers[name].add(frame, out[name])
-            for a, b in pairs:
-                acc = pooled_agree[f"{a}~{b}"]
-                dp = int(np.count_nonzero(out[a].mask != out[b].mask))
-                db = _boxes_differ(out[a].boxes, out[b].boxes)
-                acc[0] += dp
-                acc[1] += db
-                acc[2] += 1
-                acc[3] += int(dp == 0 and db == 0)
-            if on_frame is not None:
-                on_frame(seq, frame, out)
-            n += 1
-        # the estimator's error (whatever motion the detectors were given): IMU estimate against the truth
-        has_truth = any(m is not None for m in true_motions)
-        merr = (motion_error(seq.imu_motions[:n], true_motions) if has_truth and seq.imu_motions is not None
-                else None)
-        ev.motion_errors[seq.name] = merr
-        ev.runs[seq.name] = {}
-        for name in detectors:
-            score = scorers[name].result()
-            if name in MOTION_USING and merr is not None:
-                score = DetectionScore(score.pixels, score.frames_scored, score.object_frames_visible,
-                                       score.object_frames_detected, score.false_alarm_boxes, score.objects, merr)
-            ev.runs[seq.name][name] = DetectorRun(name, score, n, times[name])
+    first = sequences[0].name if sequences else ""
+    with progress_bar(sum(s.n_frames for s in sequences), first, enabled=progress) as bar:
+        for seq in sequences:
+            if seq.name != first:
+                bar.set_description(seq.name)
+            _evaluate_one(ev, seq, detectors, motion_source, warmup_frames, pairs, pooled_agree,
+                          detector_params, on_frame, clock, bar)
     for key, (dp, db, fr, same) in pooled_agree.items():
         ev.agreement[key] = Agreement(dp, db, fr, same)
     return ev
+
+
+def _evaluate_one(ev: Evaluation, seq: FrameSource, detectors: Sequence[str], motion_source: MotionSource,
+                  warmup_frames: int, pairs: list[tuple[str, str]], pooled_agree: dict[str, list[int]],
+                  detector_params: dict | None, on_frame, clock: Callable[[], float], bar) -> None:
+    """One sequence of ``evaluate_sequences``: fills ``ev.runs[seq.name]``, ``ev.motion_errors[seq.name]`` and
+    adds to ``pooled_agree``; advances ``bar`` by one per frame."""
+    dets = {n: make_detector(n, **(detector_params or {}).get(n, {})) for n in detectors}
+    scorers = {n: DetectionScorer(warmup_frames) for n in detectors}
+    times = dict.fromkeys(detectors, 0.0)
+    true_motions: list[FrameMotion | None] = []
+    n = timed = 0
+    for i, frame in enumerate(seq.frames()):
+        if motion_source is MotionSource.TRUTH:
+            if frame.true_motion is None:
+                raise RecordingError(f"{seq.name}: frame {frame.index}: --motion truth: expected a recorded "
+                                     f"true shift (frames.csv dx_px, dy_px), found none")
+            motion = frame.true_motion
+        else:
+            if seq.imu_motions is None:
+                raise RecordingError(f"{seq.name}: --motion imu: expected an IMU log, found none")
+            motion = seq.imu_motions[i]
+        true_motions.append(frame.true_motion)
+        out: dict[str, Detections] = {}
+        steady = frame.index >= warmup_frames  # the warm-up: model initialisation, first-use compilation (not timed)
+        for name, det in dets.items():
+            t0 = clock()
+            out[name] = det.process(frame, motion)
+            dt = clock() - t0
+            if steady:
+                times[name] += dt
+            scorers[name].add(frame, out[name])
+        timed += int(steady)
+        for a, b in pairs:
+            acc = pooled_agree[f"{a}~{b}"]
+            dp = int(np.count_nonzero(out[a].mask != out[b].mask))
+            db = _boxes_differ(out[a].boxes, out[b].boxes)
+            acc[0] += dp
+            acc[1] += db
+            acc[2] += 1
+            acc[3] += int(dp == 0 and db == 0)
+        if on_frame is not None:
+            on_frame(seq, frame, out)
+        n += 1
+        bar.update(1)
+    # the estimator's error (whatever motion the detectors were given): IMU estimate against the truth
+    has_truth = any(m is not None for m in true_motions)
+    merr = (motion_error(seq.imu_motions[:n], true_motions) if has_truth and seq.imu_motions is not None
+            else None)
+    ev.motion_errors[seq.name] = merr
+    ev.sources[seq.name] = seq.info
+    ev.runs[seq.name] = {}
+    for name in detectors:
+        score = scorers[name].result()
+        if name in MOTION_USING and merr is not None:
+            score = DetectionScore(score.pixels, score.frames_scored, score.object_frames_visible,
+                                   score.object_frames_detected, score.false_alarm_boxes, score.objects, merr)
+        ev.runs[seq.name][name] = DetectorRun(name, score, n, timed, times[name])
 
 
 # --------------------------------------------------------------------------------------------------- reports
@@ -345,7 +403,7 @@ def _fmt(x: float | None, digits: int = 3) -> str:
 
 def _table(rows: dict[str, tuple[DetectionScore, float]]) -> str:
     head = ("| detector | precision | recall | F-measure | objects detected | false alarms/frame | "
-            "ego-motion RMS (px) | frames/s |\n|---|---|---|---|---|---|---|---|")
+            "ego-motion RMS (px) | frames/s (steady state) |\n|---|---|---|---|---|---|---|---|")
     lines = [head]
     for name, (s, fps) in rows.items():
         lines.append(f"| {display_name(name)} | {_fmt(s.precision)} | {_fmt(s.recall)} | {_fmt(s.f_measure)} | "
@@ -355,14 +413,20 @@ def _table(rows: dict[str, tuple[DetectionScore, float]]) -> str:
 
 
 def markdown_report(ev: Evaluation) -> str:
-    """A Markdown table per sequence and one pooled over all of them."""
-    parts = [f"Motion: {ev.motion_source.value}; warm-up: {ev.warmup_frames} frames; pixel scores pooled over "
-             f"the scored frames (eqs. 18–20); frames/s of process() alone, single thread."]
+    """A Markdown table per sequence (headed by its name, e.g. the recording's path, with its scenario and seed)
+    and one pooled over all of them."""
+    parts = [f"Motion: {ev.motion_source.value}; warm-up: {ev.warmup_frames} frames per recording, neither scored "
+             f"nor timed; pixel scores pooled over the scored frames (eqs. 18–20); frames/s: steady state, "
+             f"process() alone over the frames after the warm-up (model initialisation and the kernels' first-use "
+             f"compilation excluded), single thread."]
     for seq, runs in ev.runs.items():
         me = ev.motion_errors.get(seq)
-        extra = (f" (ego-motion estimator RMS: dx {me.rms_dx_px:.3f} px, dy {me.rms_dy_px:.3f} px over "
-                 f"{me.frames} frames)" if me is not None and me.frames else "")
-        parts.append(f"### {seq}{extra}\n\n" + _table({n: (r.score, r.fps) for n, r in runs.items()}))
+        about = ev.sources[seq].description if seq in ev.sources else ""
+        extra = (f"ego-motion estimator RMS: dx {me.rms_dx_px:.3f} px, dy {me.rms_dy_px:.3f} px over "
+                 f"{me.frames} frames" if me is not None and me.frames else "")
+        notes = "; ".join(x for x in (about, extra) if x)
+        parts.append(f"### {seq}{f' ({notes})' if notes else ''}\n\n"
+                     + _table({n: (r.score, r.fps) for n, r in runs.items()}))
     if len(ev.runs) > 1:
         parts.append("### pooled\n\n" + _table({n: (ev.pooled(n), ev.pooled_fps(n)) for n in ev.detectors}))
     for key, a in ev.agreement.items():
@@ -376,7 +440,7 @@ def _score_json(s: DetectionScore, fps: float, name: str) -> dict:
         "precision": s.precision, "recall": s.recall, "f_measure": s.f_measure,
         "tp": s.pixels.tp, "fp": s.pixels.fp, "fn": s.pixels.fn, "frames_scored": s.frames_scored,
         "object_detection_rate": s.object_detection_rate, "false_alarms_per_frame": s.false_alarms_per_frame,
-        "ego_motion_rms_px": s.ego_motion_rms_px, "fps": fps,
+        "ego_motion_rms_px": s.ego_motion_rms_px, "fps": fps if math.isfinite(fps) else None,
         "objects": [{"id": o.object_id, "frames_visible": o.frames_visible, "frames_detected": o.frames_detected,
                      "first_detection_frame": o.first_detection_frame,
                      "first_detection_range_m": None if math.isnan(o.first_detection_range_m)
@@ -388,11 +452,15 @@ def _score_json(s: DetectionScore, fps: float, name: str) -> dict:
 
 
 def json_report(ev: Evaluation) -> dict:
-    """``{"detectors": {name: pooled}, "recordings": {seq: {name: ...}}, "ego_motion": .., "agreement": ..}``."""
+    """``{"detectors": {name: pooled}, "recordings": {seq: {name: ...}}, "ego_motion": .., "agreement": ..}``;
+    ``fps`` is the steady-state rate (warm-up frames not timed; null when none was timed); ``sources``: seq →
+    its scenario and seed."""
     me = ev.pooled_motion_error()
     out = {
         "motion": ev.motion_source.value,
         "warmup_frames": ev.warmup_frames,
+        "fps_timing": "steady state: process() over the frames after the warm-up frames",
+        "sources": {seq: {"scenario_name": i.scenario_name, "seed": i.seed} for seq, i in ev.sources.items()},
         "detectors": {n: _score_json(ev.pooled(n), ev.pooled_fps(n), n) for n in ev.detectors},
         "recordings": {seq: {n: _score_json(r.score, r.fps, n) for n, r in runs.items()}
                        for seq, runs in ev.runs.items()},
