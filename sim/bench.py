@@ -13,14 +13,16 @@ Measured here (medians of several timed runs, each after a warm-up):
 * ``world_step_fps`` at 640×480: ``Simulation.step_frame`` on its scripted path, i.e. physics + controller + IMU +
   render + camera model + ground truth per camera frame; reference: the camera rate (real time).
 
-Sections from other packages are merged when their module exists: ``detector.bench.run_benchmarks(quick)`` and
+Then the sections of the other packages: ``detector.bench.run_benchmarks(quick)`` and
 ``rtl_bridge.bench.run_benchmarks(quick)`` each return ``{"json": {...}, "table": "markdown"}``; their JSON keys
-(``detector_fps``, ``rtl``, ...) are merged into the top level of the bench JSON.
+(``detector_fps``, ``rtl``, ...) are merged into the top level of the bench JSON. A section that cannot be imported
+or raises is marked failed (``sections``), the others' figures are still written, and ``uavtb bench`` exits 1.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import json
 import os
 import platform
@@ -31,8 +33,6 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-
-from sim.cli import optional_import
 
 RENDER_RESOLUTIONS = ((320, 240), (640, 480), (1280, 720))
 RENDER_TARGET_FPS = 60.0
@@ -224,13 +224,9 @@ def run_all(*, json_path: str | Path | None = None, quick: bool = False, progres
 
     extra_tables = []
     for section, module_name in HOSTED_BENCH_MODULES:
-        mod = optional_import(module_name)
-        if mod is None:
-            result["sections"][section] = f"absent: {module_name} not present"
-            continue
         say(section)
         try:
-            part = mod.run_benchmarks(quick)
+            part = importlib.import_module(module_name).run_benchmarks(quick)
         except Exception as e:  # noqa: BLE001 - keep the other sections' figures; the failure is reported and
             # makes `uavtb bench` exit non-zero (see cmd_bench), it is not hidden
             result["sections"][section] = f"failed: {type(e).__name__}: {e}"
@@ -252,9 +248,6 @@ def run_all(*, json_path: str | Path | None = None, quick: bool = False, progres
     ]
     for t in extra_tables:
         lines += [t, ""]
-    absent = {k: v.removeprefix("absent: ") for k, v in result["sections"].items() if v.startswith("absent")}
-    if absent:
-        lines.append("Sections absent: " + "; ".join(f"{k} ({why})" for k, why in absent.items()))
     failed = {k: v.removeprefix("failed: ") for k, v in result["sections"].items() if v.startswith("failed")}
     if failed:
         lines.append("Sections FAILED: " + "; ".join(f"{k} ({why})" for k, why in failed.items()))

@@ -12,27 +12,17 @@ printed as one message on stderr with exit code 2, without a traceback.
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
 from pathlib import Path
 
+import detector.cli
+import rtl_bridge.cli
 from detector.cli import non_negative_int
 from detector.errors import UavtbError
+from detector.progress import add_progress_flag, progress_enabled
 
-# Modules that add subcommands, imported only when present (a helper's package may not have landed yet).
-HOSTED_COMMAND_MODULES = ("detector.cli", "rtl_bridge.cli")
-
-
-def optional_import(module_name: str):
-    """Import ``module_name``, or return None when that module (or its package) does not exist. Any other import
-    failure, e.g. a missing dependency *inside* an existing module, propagates: it is a bug to see, not to hide."""
-    try:
-        return importlib.import_module(module_name)
-    except ModuleNotFoundError as e:
-        parts = module_name.split(".")
-        if e.name in {".".join(parts[:i]) for i in range(1, len(parts) + 1)}:
-            return None
-        raise
+# Modules that add subcommands (each has ``add_commands(subparsers)``).
+HOSTED_COMMAND_MODULES = (detector.cli, rtl_bridge.cli)
 
 
 def _positive_float(text: str) -> float:
@@ -52,7 +42,7 @@ def _add_flight_args(p: argparse.ArgumentParser) -> None:
                    help="fly only the first S seconds (default: the scenario's duration_s)")
     p.add_argument("--seed", type=non_negative_int, default=None, metavar="N",
                    help="random seed (IMU noise, camera noise, wandering); default: the scenario's seed")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_progress_flag(p)
 
 
 # ------------------------------------------------------------------------------------------------ commands
@@ -112,7 +102,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
 def cmd_bench(args: argparse.Namespace) -> int:
     from sim.bench import run_all
 
-    result = run_all(json_path=args.json, quick=args.quick, progress=not args.no_progress)
+    with progress_enabled(not args.no_progress):  # the RTL section's first build follows the flag too
+        result = run_all(json_path=args.json, quick=args.quick, progress=not args.no_progress)
     failed = sorted(k for k, v in result["sections"].items() if v.startswith("failed"))
     if failed:
         print(f"uavtb bench: sections failed: {', '.join(failed)} (the others' figures were written)",
@@ -145,19 +136,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scenario", default="crossing_uav", metavar="SCENARIO")
     p.add_argument("--seconds", type=_positive_float, default=None, metavar="S")
     p.add_argument("--seed", type=non_negative_int, default=None, metavar="N")
-    p.add_argument("--no-progress", action="store_true")
+    add_progress_flag(p)
     p.set_defaults(func=cmd_demo)
 
     p = sub.add_parser("bench", help="measure physics, render, world-step and detector speed")
     p.add_argument("--json", type=Path, default=None, metavar="FILE", help="also write the figures as JSON")
     p.add_argument("--quick", action="store_true", help="fewer and shorter runs (a smoke test, noisier figures)")
-    p.add_argument("--no-progress", action="store_true")
+    add_progress_flag(p)
     p.set_defaults(func=cmd_bench)
 
-    for module_name in HOSTED_COMMAND_MODULES:
-        mod = optional_import(module_name)
-        if mod is not None:
-            mod.add_commands(sub)
+    for mod in HOSTED_COMMAND_MODULES:
+        mod.add_commands(sub)
     return parser
 
 
