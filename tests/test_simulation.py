@@ -130,6 +130,7 @@ def test_straight_encounter_reaches_prescribed_cpa_in_the_sim(kind, speed, miss,
     assert d_min == pytest.approx(math.hypot(miss, vert), abs=0.2)
 
 
+@pytest.mark.render
 def test_same_seed_same_states_and_images_other_seed_other_noise():
     flock = IntruderSpec(kind="bird", species=BirdSpecies.CROW, count=3, trajectory=TrajectorySpec(
         TrajectoryType.WANDER, wander=WanderSpec((40.0, 0.0, 31.0), radius_m=8.0)))

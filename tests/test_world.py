@@ -204,6 +204,7 @@ def test_ground_texture_is_seeded_periodic_and_multiscale():
     assert fine.std() > 2.0 and coarse.std() > 5.0
 
 
+@pytest.mark.render
 def test_sky_faces_map_to_world_directions():
     """Render a sky whose colour encodes its direction and look at it in several directions."""
     face = 32
@@ -252,6 +253,7 @@ def test_rates_that_do_not_divide_physics_are_rejected():
         build_world(_scenario(timing=Timing(physics_hz=1500.0, control_hz=400.0)))
 
 
+@pytest.mark.render
 def test_forward_camera_sees_horizon_and_textured_ground():
     """From 30 m with the camera tilted down, the top of the image is sky, the bottom is ground with texture, and a
     1 m move of the camera visibly changes the image (ego-motion is observable)."""
