@@ -34,10 +34,10 @@ test-fast: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/uavtb bench --json results/bench.json
 
+# ruff, then the Verilator lint of the RTL core (verilator --lint-only -Wall); seconds. CI runs it before the tests.
 lint: $(STAMP)
 	$(BIN)/ruff check sim detector rtl_bridge scenarios tests
-	@if [ -f rtl_bridge/lint.py ]; then $(BIN)/python -m rtl_bridge.lint; \
-	 else echo "make lint: rtl_bridge/lint.py not present, Verilator lint skipped"; fi
+	$(BIN)/python -m rtl_bridge.lint
 
 synth: $(STAMP)
 	$(BIN)/uavtb synth --json results/synth.json
