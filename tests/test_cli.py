@@ -19,7 +19,7 @@ import pytest
 from detector.recording import FORWARD_CAMERA_BODY_FROM_CAM, read_recording
 from scenarios import schema
 from scenarios.loader import library_names
-from sim.cli import main, optional_import
+from sim.cli import main
 
 REPO = Path(__file__).resolve().parents[1]
 README = (REPO / "README.md").read_text()
@@ -85,17 +85,6 @@ def test_scenarios_command_lists_the_library_one_line_each(capsys):
     assert all(re.search(r"\d+(\.\d+)? s\s+\d+ (uav|bird)", ln) for ln in lines), lines
 
 
-def test_optional_import_only_hides_a_missing_module(tmp_path, monkeypatch):
-    assert optional_import("detector.no_such_module_here") is None
-    assert optional_import("no_such_package_here.cli") is None
-    assert optional_import("detector.recording") is not None
-    # a module that exists but whose own import fails must not be mistaken for an absent one
-    (tmp_path / "uavtb_broken_mod.py").write_text("import no_such_dependency_xyz\n")
-    monkeypatch.syspath_prepend(str(tmp_path))
-    with pytest.raises(ModuleNotFoundError):
-        optional_import("uavtb_broken_mod")
-
-
 def test_hosted_commands_are_added_and_their_errors_handled(monkeypatch, capsys):
     """A package's ``add_commands(subparsers)`` adds subcommands; their exit code and UavtbErrors go through main."""
     import types
@@ -108,7 +97,10 @@ def test_hosted_commands_are_added_and_their_errors_handled(monkeypatch, capsys)
         p.set_defaults(func=lambda a: (_ for _ in ()).throw(RecordingError("rec: meta.json: expected x, found y"))
                        if a.fail else 7)
 
-    monkeypatch.setitem(sys.modules, "detector.cli", types.SimpleNamespace(add_commands=add_commands))
+    import sim.cli
+
+    monkeypatch.setattr(sim.cli, "HOSTED_COMMAND_MODULES",
+                        (*sim.cli.HOSTED_COMMAND_MODULES, types.SimpleNamespace(add_commands=add_commands)))
     assert main(["fake-detect"]) == 7
     assert main(["fake-detect", "--fail"]) == 2
     assert capsys.readouterr().err.strip() == "uavtb: error: rec: meta.json: expected x, found y"
@@ -235,14 +227,13 @@ def test_bench_table_and_json_shape(monkeypatch, tmp_path, capsys):
     assert on_disk["render_fps_one_core"]["640x480"] == pytest.approx(0.5e7 / (640 * 480))
     assert on_disk["world_step_fps"] == {"640x480": 45.0}
     assert on_disk["edge_aa_cost_one_core"] == {"640x480": {"with": 50.0, "without": 55.0}}
-    assert on_disk["sections"]["detector"].startswith("absent")
+    assert on_disk["sections"]["detector"].startswith("failed: ModuleNotFoundError")
     table = out.getvalue()
     assert "| sim | physics (mj_step) | 3,000.0 steps/s | 1,500 (real time at physics_hz) | 2.00 |" in table
     assert f"| {1e7 / (640 * 480) / 60:.2f} |" in table  # render ratio against the 60 fps target
     assert "interleaved: with edge anti-aliasing | 50.0 frames/s | 55 (without it) | 0.91 |" in table
-    assert "Sections absent: detector" in table
     assert on_disk["sections"]["rtl"] == "failed: RuntimeError: core exploded"
-    assert "Sections FAILED: rtl (RuntimeError: core exploded)" in table
+    assert "Sections FAILED: detector (ModuleNotFoundError" in table and "rtl (RuntimeError: core exploded)" in table
 
 
 @pytest.mark.render
@@ -261,3 +252,91 @@ def test_bench_quick_measures_for_real(tmp_path, monkeypatch):
     cost = res["edge_aa_cost_one_core"]["640x480"]
     assert cost["with"] > 0 and cost["without"] > 0
     print(json.dumps({k: res[k] for k in ("physics_steps_per_s", "render_fps", "render_fps_one_core", "world_step_fps")}), file=sys.stderr)
+
+
+# ------------------------------------------------------------------------------------------------ issue 10
+def _fake_sim_sections(monkeypatch):
+    from sim import bench
+
+    monkeypatch.setattr(bench, "bench_physics", lambda plan: (3000.0, [3000.0], 1500.0))
+    monkeypatch.setattr(bench, "bench_render", lambda plan, w, h: (100.0, 50.0))
+    monkeypatch.setattr(bench, "bench_edge_aa_cost", lambda plan: (50.0, 55.0))
+    monkeypatch.setattr(bench, "bench_world_step", lambda plan: (45.0, [45.0], 30.0))
+    return bench
+
+
+def test_bench_with_a_section_that_cannot_be_imported_fails(monkeypatch, capsys):
+    """No "optional import": a section whose module is missing is a failed section and a failed bench."""
+    bench = _fake_sim_sections(monkeypatch)
+    monkeypatch.setattr(bench, "HOSTED_BENCH_MODULES", (("detector", "detector.no_such_bench_module"),))
+    assert main(["bench", "--quick", "--no-progress"]) == 1
+    captured = capsys.readouterr()
+    assert "Sections FAILED: detector (ModuleNotFoundError" in captured.out
+    assert "uavtb bench: sections failed: detector" in captured.err
+
+
+def test_bench_names_both_hosted_sections():
+    from sim import bench
+
+    assert dict(bench.HOSTED_BENCH_MODULES) == {"detector": "detector.bench", "rtl": "rtl_bridge.bench"}
+
+
+@pytest.mark.parametrize("argv", [
+    ["export", "crossing_uav", "--out", "o"], ["render", "crossing_uav", "--out", "o"], ["demo"], ["bench"],
+    ["detect", "rec", "--out", "o"], ["eval", "rec"],
+])
+def test_every_long_command_takes_no_progress(argv):
+    from sim.cli import build_parser
+
+    args = build_parser().parse_args([*argv, "--no-progress"])
+    assert args.no_progress is True
+    assert build_parser().parse_args(argv).no_progress is False
+
+
+def test_timed_step_shows_message_and_duration_unless_progress_is_off(capsys):
+    from detector.progress import progress_enabled, timed_step
+
+    with timed_step("building the thing (about 3 s)", 3.0):
+        pass
+    err = capsys.readouterr().err
+    assert "building the thing (about 3 s)" in err
+    assert err.rstrip().splitlines()[-1].startswith("building the thing (about 3 s): done in ")
+    with progress_enabled(False), timed_step("building the thing", 3.0):
+        pass
+    with timed_step("building the thing", 3.0, enabled=False):
+        pass
+    assert capsys.readouterr().err == ""
+
+
+def test_rtl_build_estimate_is_the_previous_build_or_the_default(tmp_path):
+    from rtl_bridge import build as B
+
+    assert B.build_estimate_s(tmp_path) == B.DEFAULT_BUILD_ESTIMATE_S
+    (tmp_path / "last_build_s.txt").write_text("87.5\n")
+    assert B.build_estimate_s(tmp_path) == 87.5
+    (tmp_path / "last_build_s.txt").write_text("garbage\n")
+    assert B.build_estimate_s(tmp_path) == B.DEFAULT_BUILD_ESTIMATE_S
+
+
+@pytest.mark.rtl
+@pytest.mark.slow
+def test_rtl_build_says_so_on_a_miss_and_nothing_on_a_hit(tmp_path, capsys):
+    from rtl_bridge import build as B
+
+    cfg = B.CoreConfig(16, 12)
+    p = B.build(cfg, cache=tmp_path)
+    err = capsys.readouterr().err
+    assert f"building the verilated core 16x12 (about {B.DEFAULT_BUILD_ESTIMATE_S:.0f} s)" in err
+    assert "done in " in err.rstrip().splitlines()[-1]
+    assert float((tmp_path / "last_build_s.txt").read_text()) > 0  # the next miss's estimate
+    assert B.build(cfg, cache=tmp_path) == p
+    assert capsys.readouterr().err == ""  # a cache hit is silent
+
+
+def test_ci_runs_lint_before_the_tests():
+    run = (REPO / ".ci" / "run").read_text().strip().splitlines()
+    assert run[-1] == "make lint test"
+    makefile = (REPO / "Makefile").read_text()
+    lint = makefile.split("\nlint:", 1)[1].split("\n\n", 1)[0]
+    assert "ruff check sim detector rtl_bridge scenarios tests" in lint and "-m rtl_bridge.lint" in lint
+    assert "skipped" not in lint  # the Verilator lint is not optional
