@@ -56,21 +56,25 @@ def progress_bar(total: int | float | None, desc: str, *, enabled: bool | None =
 
 
 @contextlib.contextmanager
-def timed_step(message: str, estimate_s: float, *, enabled: bool | None = None) -> Iterator[None]:
-    """Show ``message`` with a bar over ``estimate_s`` seconds (elapsed time ticking, capped at the estimate)
-    while the body runs, then ``<message>: done in T s`` on stderr. Silent where progress is off."""
+def timed_step(message: str, estimate_s: float | None, *, enabled: bool | None = None) -> Iterator[None]:
+    """Show ``message`` with a bar over ``estimate_s`` seconds (filled up to the estimate; None: no bar) and the
+    elapsed time while the body runs, then ``<message>: done in T s`` on stderr. Silent where progress is off."""
     if not progress_shown(enabled):
         yield
         return
     t0 = time.monotonic()
     stop = threading.Event()
-    with progress_bar(max(1, round(estimate_s)), message, enabled=True, unit="s",
-                      bar_format="{desc}: {bar} {elapsed}") as bar:
+    total = None if estimate_s is None else max(1, round(estimate_s))
+    with progress_bar(total, message, enabled=True, unit="s",
+                      bar_format="{desc}: {bar} {elapsed}" if total else "{desc}: {elapsed}") as bar:
         def tick() -> None:
             while not stop.wait(1.0):
-                done = min(round(time.monotonic() - t0), bar.total)
+                now = time.monotonic()
+                done = round(now - t0) if total is None else min(round(now - t0), total)
                 if done > bar.n:
-                    bar.update(done - bar.n)
+                    bar.update(done - bar.n)  # redraws at tqdm's mininterval
+                elif now - bar.last_print_t >= bar.mininterval:
+                    bar.refresh()  # past the estimate: the elapsed time still moves
 
         ticker = threading.Thread(target=tick, name="uavtb-progress", daemon=True)
         ticker.start()

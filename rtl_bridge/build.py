@@ -39,8 +39,8 @@ RTL_DIR = PKG_DIR / "rtl"
 CSRC_DIR = PKG_DIR / "csrc"
 TOP = "uavmod_core"
 MAX_W, MAX_H = 1280, 720
-# seconds a build takes before any was timed in this cache (order of magnitude on a 2-core machine)
-DEFAULT_BUILD_ESTIMATE_S = 120.0
+# seconds a build is expected to take before one was timed in this cache: a few minutes on a 2-core machine
+DEFAULT_BUILD_ESTIMATE_S = 300.0
 _LAST_BUILD_FILE = "last_build_s.txt"
 
 

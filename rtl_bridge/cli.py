@@ -1,5 +1,6 @@
-"""``uavtb`` sub-commands of the RTL bridge: ``synth --json FILE`` (Yosys synthesis report per paper block) and
-``rtl-lint`` (verilator --lint-only -Wall). sim/cli.py calls ``add_commands(subparsers)``."""
+"""``uavtb`` sub-commands of the RTL bridge: ``synth --json FILE`` (Yosys synthesis report per paper block; the
+elapsed time on stderr while Yosys runs, unless ``--no-progress``) and ``rtl-lint`` (verilator --lint-only -Wall).
+sim/cli.py calls ``add_commands(subparsers)``."""
 
 from __future__ import annotations
 
@@ -7,12 +8,16 @@ import argparse
 import json
 from pathlib import Path
 
+from detector.progress import add_progress_flag, timed_step
+
 
 def cmd_synth(args: argparse.Namespace) -> int:
     from rtl_bridge.synth import format_table, run_synth
 
-    rep = run_synth(width=args.width, height=args.height, k=args.k, label_bits=args.label_bits,
-                    edge_bits=args.edge_bits)
+    with timed_step(f"synthesising the RTL core {args.width}x{args.height} with Yosys", None,
+                    enabled=not args.no_progress):
+        rep = run_synth(width=args.width, height=args.height, k=args.k, label_bits=args.label_bits,
+                        edge_bits=args.edge_bits)
     print(format_table(rep))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
@@ -37,6 +42,7 @@ def add_commands(subparsers) -> None:
     p.add_argument("--label-bits", type=int, default=None,
                    help="boundary finder label-table address bits (default: as the simulator builds, from the size)")
     p.add_argument("--edge-bits", type=int, default=None, help="boundary finder edge-list address bits")
+    add_progress_flag(p)
     p.set_defaults(func=cmd_synth)
     p = subparsers.add_parser("rtl-lint", help="verilator --lint-only -Wall on the RTL core")
     p.set_defaults(func=cmd_lint)

@@ -283,7 +283,7 @@ def test_bench_names_both_hosted_sections():
 
 @pytest.mark.parametrize("argv", [
     ["export", "crossing_uav", "--out", "o"], ["render", "crossing_uav", "--out", "o"], ["demo"], ["bench"],
-    ["detect", "rec", "--out", "o"], ["eval", "rec"],
+    ["detect", "rec", "--out", "o"], ["eval", "rec"], ["synth"],
 ])
 def test_every_long_command_takes_no_progress(argv):
     from sim.cli import build_parser
@@ -306,6 +306,9 @@ def test_timed_step_shows_message_and_duration_unless_progress_is_off(capsys):
     with timed_step("building the thing", 3.0, enabled=False):
         pass
     assert capsys.readouterr().err == ""
+    with timed_step("synthesising", None):  # no estimate: the elapsed time only
+        pass
+    assert capsys.readouterr().err.rstrip().splitlines()[-1].startswith("synthesising: done in ")
 
 
 def test_rtl_build_estimate_is_the_previous_build_or_the_default(tmp_path):
