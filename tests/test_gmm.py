@@ -162,6 +162,7 @@ def test_modes_are_enum():
     assert make_detector("sw", params=GmmParams(k=2)).params.k == 2
 
 
+@pytest.mark.slow
 def test_bench_reports_fps_ratios_and_model_bytes():
     from detector.bench import run_benchmarks
 
