@@ -1,5 +1,5 @@
-"""Suite rules checked while the tests run: a test that creates an OpenGL context (i.e. renders) must carry the
-``render`` marker, so that ``-m "not render"`` really leaves every rendering test out."""
+"""Suite rules checked while the tests run: a test that renders must carry the ``render`` marker, so that
+``-m "not render"`` really leaves every rendering test out."""
 
 from __future__ import annotations
 
@@ -10,19 +10,15 @@ import pytest
 
 @pytest.fixture(autouse=True)
 def _rendering_needs_the_render_marker(request, monkeypatch):
-    """Outside ``render`` tests, MuJoCo's GL context classes (the ones ``sim.gl.create_context`` and
-    ``mujoco.Renderer`` instantiate) refuse with a message naming the test. Fixtures of a wider scope are set up
-    before this one and are not checked."""
+    """Outside ``render`` tests, ``mujoco.mjr_render`` (what ``sim.gl.OffscreenRenderer`` and ``mujoco.Renderer``
+    draw with) refuses with a message naming the test. Creating a GL context is not rendering (``Simulation``
+    with ``render=False`` holds one). Fixtures of a wider scope are set up before this one and are not checked."""
     mj = sys.modules.get("mujoco")
     if request.node.get_closest_marker("render") is not None or mj is None:
         return
     nodeid = request.node.nodeid
 
-    class Refused:
-        def __init__(self, *args, **kwargs):
-            raise AssertionError(f"{nodeid}: creates an OpenGL context (renders) but is not marked `render`")
+    def refused(*args, **kwargs):
+        raise AssertionError(f"{nodeid}: renders (mujoco.mjr_render) but is not marked `render`")
 
-    monkeypatch.setattr(mj, "GLContext", Refused, raising=False)
-    gl_context = sys.modules.get("mujoco.rendering.classic.gl_context")
-    if gl_context is not None:
-        monkeypatch.setattr(gl_context, "GLContext", Refused, raising=False)
+    monkeypatch.setattr(mj, "mjr_render", refused)
