@@ -10,7 +10,6 @@ from __future__ import annotations
 import dataclasses
 import importlib.metadata
 import platform
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,6 +17,7 @@ import cv2
 import numpy as np
 
 from detector.errors import UavtbError
+from detector.progress import progress_bar
 from detector.recording import RecordingWriter
 from detector.types import CameraFrame, IntruderKind
 from scenarios.loader import override_duration, scenario_to_dict
@@ -143,15 +143,6 @@ def open_mp4_writer(path: Path, fps: float, size_wh: tuple[int, int]) -> cv2.Vid
     return video
 
 
-def _progress(total: int, desc: str, enabled: bool):
-    from tqdm import tqdm
-
-    # in a log (stderr not a terminal) a redraw every few seconds, not the terminal's ten per second
-    interactive = sys.stderr.isatty()
-    return tqdm(total=total, desc=desc, unit="frame", file=sys.stderr, disable=not enabled, leave=False,
-                dynamic_ncols=True, mininterval=0.1 if interactive else 5.0)
-
-
 def run_and_write(
     scenario: Scenario,
     *,
@@ -190,7 +181,7 @@ def run_and_write(
             video = open_mp4_writer(video_path, float(sc.ego.camera.rate_hz),
                                     (sim.intrinsics.width_px, sim.intrinsics.height_px))
         try:
-            with _progress(n, f"{sc.name}", progress) as bar:
+            with progress_bar(n, sc.name, enabled=progress) as bar:
                 for _ in range(n):
                     step = sim.step_frame()
                     frame = step.frame
