@@ -118,28 +118,54 @@ def test_carry_driver_matches_float_rule():
     assert abs(drv.carry_q8[0]) <= 128
 
 
+def _installed(model: tuple[np.ndarray, np.ndarray, np.ndarray], **params) -> FixedPointGmmDetector:
+    """A ``fixed`` detector whose current model is ``model`` (w, m, s²), each (H, W, K) uint16."""
+    det = FixedPointGmmDetector(**params)
+    h, w, _ = model[0].shape
+    det._state = [a.copy() for a in model] + [np.empty_like(a) for a in model] + [np.zeros((h, w), np.uint8)]
+    det._shape = (h, w)
+    return det
+
+
 def test_zero_motion_keeps_model_and_integer_shift_is_exact_copy():
+    """The compensator alone, observed through an update that passes it through: with D = 0 (D² rounds to 0 in
+    Q4.4) and every mean off the Q8.8 integer grid no Gaussian matches, so the two heavier Gaussians' (m, s²) leave
+    the update exactly as the compensator handed them (eq. 7 replaces only the lightest). Zero motion hands over M
+    itself; an integer background shift (dx, dy) = (3, -2) hands over M(u - 3, v + 2), a bit-exact copy, in both
+    interpolate and bypass mode, with the uncovered band filled by (w0, X, s0²)."""
     rng = np.random.default_rng(0)
-    h, w = 24, 32
-    det = FixedPointGmmDetector()
+    h, w, k = 24, 32, 3
+    wq = np.broadcast_to(np.array([20000, 8000, 4768], np.uint16), (h, w, k)).copy()  # lightest: k = 2
+    mq = (rng.integers(0, 255, (h, w, k)) * 256 + rng.integers(1, 256, (h, w, k))).astype(np.uint16)
+    vq = rng.integers(16, 4000, (h, w, k)).astype(np.uint16)
     g = rng.integers(0, 256, (h, w), dtype=np.uint8)
-    det.step_raw(g, FrameRegisters(0, 0, False, True))
-    det.step_raw(rng.integers(0, 256, (h, w), dtype=np.uint8), FrameRegisters(0, 0, False, False))
-    w1, m1, v1 = det.model()
-    # with huge D (everything matches) and zero motion the compensation must hand the update exactly M
-    # — check the compensation alone: an integer shift by (3, -2) moves the model by exactly (3, -2)
-    det2 = FixedPointGmmDetector(alpha_w=0.5)
-    det2._state = [a.copy() for a in (w1, m1, v1, w1, m1, v1)] + [np.zeros((h, w), np.uint8)]
-    det2._shape = (h, w)
-    bw = det2.step_raw(g, FrameRegisters(3 * 256, -2 * 256, True, False))
-    assert bw.shape == (h, w)
-    # interpolate mode with an integer d gives the same model as bypass mode
-    det3 = FixedPointGmmDetector(alpha_w=0.5)
-    det3._state = [a.copy() for a in (w1, m1, v1, w1, m1, v1)] + [np.zeros((h, w), np.uint8)]
-    det3._shape = (h, w)
-    det3.step_raw(g, FrameRegisters(3 * 256, -2 * 256, False, False))
-    for a, b in zip(det2.model(), det3.model(), strict=True):
-        np.testing.assert_array_equal(a, b)
+    params = dict(d=0.1)
+    assert CoreRegisters.from_params(GmmParams(**params)).d2_q4 == 0
+
+    det = _installed((wq, mq, vq), **params)
+    det.step_raw(g, FrameRegisters(0, 0, False, False))
+    _, m0, v0 = det.model()
+    np.testing.assert_array_equal(m0[..., :2], mq[..., :2])  # zero motion keeps the model
+    np.testing.assert_array_equal(v0[..., :2], vq[..., :2])
+    np.testing.assert_array_equal(m0[..., 2], g.astype(np.uint16) << 8)  # the lightest replaced by X (eq. 7)
+
+    for bypass in (True, False):
+        det = _installed((wq, mq, vq), **params)
+        det.step_raw(g, FrameRegisters(3 * 256, -2 * 256, bypass, False))
+        _, ms, vs = det.model()
+        # new (u, v) = old (u - 3, v + 2): rows 0..h-3 and columns 3..w-1 are covered by the old model
+        np.testing.assert_array_equal(ms[:h - 2, 3:, :2], mq[2:, :w - 3, :2], err_msg=f"bypass={bypass}")
+        np.testing.assert_array_equal(vs[:h - 2, 3:, :2], vq[2:, :w - 3, :2], err_msg=f"bypass={bypass}")
+        band = np.ones((h, w), bool)
+        band[:h - 2, 3:] = False
+        # uncovered: every Gaussian is the fill (w0, X, s0²) with X read at S(u + 1, v + 1), clamped to the frame
+        # (docs/algorithm.md); with D² = 0 it matches only where it equals the X at (u, v), and then its mean
+        # stays: either way the two heavier keep the fill's mean
+        rows = np.minimum(np.arange(h) + 1, h - 1)[:, None]
+        cols = np.minimum(np.arange(w) + 1, w - 1)[None, :]
+        fill_m = g[rows, cols].astype(np.uint16) << 8
+        for kk in range(2):
+            np.testing.assert_array_equal(ms[..., kk][band], fill_m[band], err_msg=f"bypass={bypass}")
 
 
 def test_compensated_background_follows_the_texture():
