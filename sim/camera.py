@@ -44,6 +44,7 @@ import mujoco
 import numba
 import numpy as np
 
+from detector.geometry import fovy_from_hfov, hfov_from_fovy
 from detector.types import (
     ZERO_MOTION,
     Box,
@@ -75,11 +76,6 @@ def intrinsics_from_fovy(width_px: int, height_px: int, fovy_deg: float) -> Came
         raise ValueError(f"intrinsics_from_fovy: expected 0 < fovy_deg < 180, found {fovy_deg!r}")
     fy = (height_px / 2.0) / math.tan(math.radians(fovy_deg) / 2.0)
     return CameraIntrinsics(int(width_px), int(height_px), fy, fy, (width_px - 1) / 2.0, (height_px - 1) / 2.0)
-
-
-def fovy_from_hfov(width_px: int, height_px: int, hfov_deg: float) -> float:
-    """The MuJoCo ``fovy`` (degrees) that gives a horizontal field of view ``hfov_deg`` at W × H, square pixels."""
-    return math.degrees(2.0 * math.atan(math.tan(math.radians(hfov_deg) / 2.0) * height_px / width_px))
 
 
 def true_motion(
@@ -190,7 +186,7 @@ class EgoCamera:
         if w < 2 or h < 2:
             raise ValueError(f"EgoCamera: expected an image of at least 2x2 pixels, found {w}x{h}")
         fovy = float(model.cam_fovy[cam_id])
-        hfov = math.degrees(2.0 * math.atan(math.tan(math.radians(fovy) / 2.0) * w / h))
+        hfov = hfov_from_fovy(w, h, fovy)
         if abs(hfov - config.hfov_deg) > HFOV_TOLERANCE_DEG:
             raise ValueError(
                 f"EgoCamera: camera {camera_name!r} has fovy {fovy:.4f}° = hfov {hfov:.4f}° at {w}x{h}; expected "

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from detector.geometry import matrix_from_quat_wxyz, quat_wxyz_from_matrix
 from sim.models import GRAVITY_MPS2, QuadrotorParams
 from sim.types import VelocityCommand
 
@@ -59,32 +60,8 @@ def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    """Rotation matrix (3×3) of a unit (w, x, y, z) quaternion."""
-    w, x, y, z = q
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
-
-
-def matrix_to_quat(r: np.ndarray) -> np.ndarray:
-    """Unit (w, x, y, z) quaternion of a rotation matrix, w >= 0."""
-    tr = r[0, 0] + r[1, 1] + r[2, 2]
-    if tr > 0:
-        s = math.sqrt(tr + 1.0) * 2
-        q = np.array([0.25 * s, (r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s])
-    elif r[0, 0] > r[1, 1] and r[0, 0] > r[2, 2]:
-        s = math.sqrt(1.0 + r[0, 0] - r[1, 1] - r[2, 2]) * 2
-        q = np.array([(r[2, 1] - r[1, 2]) / s, 0.25 * s, (r[0, 1] + r[1, 0]) / s, (r[0, 2] + r[2, 0]) / s])
-    elif r[1, 1] > r[2, 2]:
-        s = math.sqrt(1.0 + r[1, 1] - r[0, 0] - r[2, 2]) * 2
-        q = np.array([(r[0, 2] - r[2, 0]) / s, (r[0, 1] + r[1, 0]) / s, 0.25 * s, (r[1, 2] + r[2, 1]) / s])
-    else:
-        s = math.sqrt(1.0 + r[2, 2] - r[0, 0] - r[1, 1]) * 2
-        q = np.array([(r[1, 0] - r[0, 1]) / s, (r[0, 2] + r[2, 0]) / s, (r[1, 2] + r[2, 1]) / s, 0.25 * s])
-    q /= np.linalg.norm(q)
-    return q if q[0] >= 0 else -q
+    """Rotation matrix (3×3) of a unit (w, x, y, z) quaternion (MuJoCo keeps the ego's at unit norm)."""
+    return matrix_from_quat_wxyz(q, normalise=False)
 
 
 def attitude_from_thrust(thrust_dir: np.ndarray, yaw_rad: float) -> np.ndarray:
@@ -176,7 +153,7 @@ class QuadrotorController:
     def trim(self, velocity_mps: np.ndarray, yaw_rad: float) -> tuple[np.ndarray, np.ndarray]:
         """Steady flight at constant ``velocity_mps``: attitude quaternion (w, x, y, z) and motor thrusts (4,) N."""
         f = self.thrust_vector_n(velocity_mps, np.zeros(3))
-        q = matrix_to_quat(attitude_from_thrust(f, yaw_rad))
+        q = quat_wxyz_from_matrix(attitude_from_thrust(f, yaw_rad))
         return q, self.mixer.mix(float(np.linalg.norm(f)), np.zeros(3))
 
     def update(self, velocity_mps: np.ndarray, quat_wxyz: np.ndarray, body_rates_radps: np.ndarray,
@@ -214,7 +191,7 @@ class QuadrotorController:
         else:
             self.yaw_setpoint_rad = float(yaw_setpoint_rad)
         r_des = attitude_from_thrust(f, self.yaw_setpoint_rad)
-        q_des = matrix_to_quat(r_des)
+        q_des = quat_wxyz_from_matrix(r_des)
         q = np.asarray(quat_wxyz, float)
         q_conj = np.array([q[0], -q[1], -q[2], -q[3]])
         q_err = quat_mul(q_conj, q_des)  # rotation from the current to the desired attitude, body frame

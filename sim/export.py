@@ -18,6 +18,7 @@ import cv2
 import numpy as np
 
 from detector.errors import UavtbError
+from detector.geometry import matrix_from_quat_wxyz
 from detector.recording import RecordingWriter
 from detector.types import CameraFrame, IntruderKind
 from scenarios.loader import override_duration, scenario_to_dict
@@ -60,13 +61,7 @@ def package_versions() -> dict[str, str]:
 def rotation_body_from_cam(ego_quat_wxyz: np.ndarray, rotation_world_from_cam: np.ndarray) -> np.ndarray:
     """Camera-to-body mounting from the true poses of one instant: R_body←cam = R_world←bodyᵀ · R_world←cam,
     re-orthonormalised (SVD) so float noise does not leave a slightly non-rotation matrix in meta.json."""
-    w, x, y, z = np.asarray(ego_quat_wxyz, float) / np.linalg.norm(ego_quat_wxyz)
-    r_wb = np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
-    r = r_wb.T @ np.asarray(rotation_world_from_cam, float)
+    r = matrix_from_quat_wxyz(ego_quat_wxyz).T @ np.asarray(rotation_world_from_cam, float)
     u, _, vt = np.linalg.svd(r)
     r = u @ vt
     r = np.round(r, 12) + 0.0  # exact 0 and ±1 for the usual axis-aligned mounting (readable meta.json; +0.0: no -0)

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from detector.geometry import matrix_from_quat_wxyz
 from detector.types import CameraFrame, ImuSample, IntruderKind
 
 
@@ -49,14 +50,7 @@ class EgoState:
 
     def rotation_world_from_body(self) -> np.ndarray:
         """3×3 rotation matrix mapping body-frame vectors to the world frame."""
-        w, x, y, z = self.quat_wxyz
-        return np.array(
-            [
-                [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-            ]
-        )
+        return matrix_from_quat_wxyz(self.quat_wxyz, normalise=False)
 
     def euler_rpy_rad(self) -> tuple[float, float, float]:
         """(roll, pitch, yaw) in radians, ZYX convention. Positive pitch is nose *down* (rotation about body +y,

@@ -28,6 +28,7 @@ import mujoco
 import numpy as np
 
 from detector.errors import ScenarioError
+from detector.geometry import fovy_from_hfov
 from detector.types import IntruderKind
 from scenarios.schema import CameraConfig, IntruderSpec, Scenario, StructuresConfig
 from sim.models import QUADROTOR, UAV_INTRUDER, bird_params
@@ -364,12 +365,6 @@ class World:
 _G = mujoco.mjtGeom
 
 
-def camera_fovy_deg(cam: CameraConfig) -> float:
-    """MuJoCo's vertical field of view (deg) for the scenario's horizontal one and aspect ratio (square pixels)."""
-    half_h = math.radians(cam.hfov_deg) / 2
-    return math.degrees(2 * math.atan(math.tan(half_h) * cam.height_px / cam.width_px))
-
-
 def camera_quat_in_body(tilt_deg: float) -> np.ndarray:
     """Orientation (w, x, y, z) of the camera in the body frame.
 
@@ -549,7 +544,7 @@ def _add_ego(spec: mujoco.MjSpec, scenario: Scenario) -> None:
                     objname="imu")
     cam = ego.camera
     body.add_camera(name="ego_cam", pos=[hx + 0.02, 0, 0], quat=list(camera_quat_in_body(cam.tilt_deg)),
-                    fovy=camera_fovy_deg(cam))
+                    fovy=fovy_from_hfov(cam.width_px, cam.height_px, cam.hfov_deg))
 
 
 _NOCOLLIDE = dict(contype=0, conaffinity=0, density=0.0)
