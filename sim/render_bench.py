@@ -1,7 +1,7 @@
 """A small stand-alone camera scene and the render benchmark (``uavtb bench`` calls :func:`benchmark_render`).
 
 :func:`build_camera_scene` builds, with ``mujoco.MjSpec``, what the camera tests and the benchmark need and nothing
-more: a ground plane with a seeded multi-scale procedural texture, a gradient sky, a few high-contrast boxes and
+more: a ground plane with sim/world.py's seeded farmland texture, a gradient sky, a few high-contrast boxes and
 poles, mocap intruders ("intruder_<id>", UAV-like: a hub, arms in a child body, rotor discs) and a mocap ego body
 "ego" carrying the camera "ego_cam" that looks along the body's +x axis (body z up). Mocap bodies let a test put
 the camera and the intruders anywhere with ``data.mocap_pos`` / ``data.mocap_quat`` and ``mujoco.mj_forward``.
@@ -13,17 +13,18 @@ import sim.gl  # noqa: F401  (first: sets MUJOCO_GL before mujoco is imported, s
 
 # isort: split
 import dataclasses
+import functools
 import statistics
 import time
 from dataclasses import dataclass, field
 
-import cv2
 import mujoco
 import numpy as np
 
 from detector.types import IntruderKind
 from scenarios.schema import CameraConfig
 from sim.camera import EgoCamera, fovy_from_hfov
+from sim.world import GROUND_M_PER_PX, ground_texture
 
 #: body_from_cam for a MuJoCo camera (x right, y up, looking along -z) looking along body +x with body z up.
 BODY_FROM_MJCAM = np.array([[0.0, 0.0, -1.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
@@ -48,22 +49,10 @@ def yaw_pitch_quat(yaw_rad: float, pitch_rad: float = 0.0) -> np.ndarray:
     return mat_to_quat(rz @ ry)
 
 
-def procedural_ground_texture(size_px: int, seed: int) -> np.ndarray:
-    """Seeded (size, size, 3) uint8 ground texture: fields, roads and noise at several scales."""
-    rng = np.random.default_rng(seed)
-    img = np.zeros((size_px, size_px), np.float32)
-    for cells, weight in ((4, 0.35), (16, 0.3), (64, 0.2), (256, 0.15)):
-        coarse = rng.random((cells, cells)).astype(np.float32)
-        img += weight * cv2.resize(coarse, (size_px, size_px), interpolation=cv2.INTER_CUBIC)
-    fields = cv2.resize(rng.random((8, 8)).astype(np.float32), (size_px, size_px), interpolation=cv2.INTER_NEAREST)
-    base = np.clip(0.55 * img + 0.45 * fields, 0.0, 1.0)
-    rgb = np.stack([0.35 + 0.4 * base, 0.45 + 0.35 * base, 0.2 + 0.3 * base], axis=-1)
-    rgb = (255 * np.clip(rgb * (0.6 + 0.6 * base[..., None]), 0.0, 1.0)).astype(np.uint8)
-    step = size_px // 4
-    for i in range(1, 4):  # roads: light grey stripes
-        rgb[i * step - 3 : i * step + 3, :] = 190
-        rgb[:, i * step - 3 : i * step + 3] = 190
-    return rgb
+@functools.lru_cache(maxsize=4)
+def _ground_texture_bytes(size_px: int, seed: int) -> bytes:
+    """sim/world.py's farmland texture for ``seed``, as the RGB bytes MuJoCo takes (cached: tests build many scenes)."""
+    return ground_texture(np.random.default_rng(seed), size_px).tobytes()
 
 
 @dataclass
@@ -143,10 +132,13 @@ def build_camera_scene(
     if ground:
         tex = spec.add_texture(name="ground", type=mujoco.mjtTexture.mjTEXTURE_2D, width=texture_px,
                                height=texture_px, nchannel=3)  # fmt: skip
-        tex.data = procedural_ground_texture(texture_px, seed).tobytes()
-        # Matte, like real ground (and sim/world.py's): no view-dependent highlight on the background.
-        mat = spec.add_material(name="ground", texrepeat=[4, 4], specular=0.0, shininess=0.0)
+        tex.data = _ground_texture_bytes(texture_px, seed)
+        # Matte, like real ground (and sim/world.py's): no view-dependent highlight on the background. One tile
+        # spans texture_px texels at the world's GROUND_M_PER_PX, as in sim/world.py.
+        mat = spec.add_material(name="ground", specular=0.0, shininess=0.0)
         mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "ground"
+        mat.texuniform = True
+        mat.texrepeat = [1.0 / (texture_px * GROUND_M_PER_PX)] * 2  # with texuniform: repetitions per metre
         # size[2] is the rendering grid spacing: a fine grid costs several ms per frame on llvmpipe.
         wb.add_geom(name="ground", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[400, 400, 20], material="ground")
     if structures:
