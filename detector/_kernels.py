@@ -118,67 +118,6 @@ def step_integer(w, m, v, w2, m2, v2, frame, bw, n_x, n_y, alpha_w, d2, t, w0, s
             bw[r, c] = 1 if abs(x - b) > t else 0
 
 
-@njit(cache=True, nogil=True, inline="always")
-def _s_value(arr, frame, sr, sc, k, h, wd, a, bb, fill_w, fill_v, which):
-    """S(a, bb) of docs/algorithm.md for plane ``which`` (0 = w, 1 = m, 2 = v): the model at (sr, sc) or the fill."""
-    if 0 <= sr < h and 0 <= sc < wd:
-        return arr[sr, sc, k]
-    if which == 0:
-        return fill_w
-    if which == 2:
-        return fill_v
-    return np.float64(frame[bb if bb < h else h - 1, a if a < wd else wd - 1])
-
-
-@njit(cache=True, nogil=True)
-def step_interp(w, m, v, w2, m2, v2, frame, bw, i_x, i_y, f_x, f_y, alpha_w, d2, t, w0, s0_sq, min_var):
-    """The paper's compensation (``sw``): integer shift onto the (H+1) × (W+1) grid S with the fill rules, then
-    interpolation in x then y (eqs. 12–17), then GMM update and BW, fused per output pixel.
-
-    S(u, v) = M(u + I_x - 1, v + I_y - 1) inside the frame, else fill (w0, X(min(u, W-1), min(v, H-1)), s0²).
-    Sx(u, v) = f_x S(u, v) + (1 - f_x) S(u + 1, v); M'(u, v) = f_y Sx(u, v) + (1 - f_y) Sx(u, v + 1).
-    The two Sx rows an output pixel needs are recomputed per pixel (same operations in the same order as the
-    staged x-pass then y-pass, so the result is identical, without an (H+1) × W intermediate in memory).
-    """
-    h, wd, k_n = w.shape
-    gx = 1.0 - f_x
-    gy = 1.0 - f_y
-    for r in range(h):
-        sr0 = r + i_y - 1
-        sr1 = sr0 + 1
-        interior_rows = 0 <= sr0 and sr1 < h
-        for c in range(wd):
-            x = np.float64(frame[r, c])
-            sc0 = c + i_x - 1
-            sc1 = sc0 + 1
-            if interior_rows and 0 <= sc0 and sc1 < wd:
-                # all four S samples inside the previous model: the common case, no fill tests
-                for k in range(k_n):
-                    w2[r, c, k] = f_y * (f_x * w[sr0, sc0, k] + gx * w[sr0, sc1, k]) + gy * (
-                        f_x * w[sr1, sc0, k] + gx * w[sr1, sc1, k])
-                    m2[r, c, k] = f_y * (f_x * m[sr0, sc0, k] + gx * m[sr0, sc1, k]) + gy * (
-                        f_x * m[sr1, sc0, k] + gx * m[sr1, sc1, k])
-                    v2[r, c, k] = f_y * (f_x * v[sr0, sc0, k] + gx * v[sr0, sc1, k]) + gy * (
-                        f_x * v[sr1, sc0, k] + gx * v[sr1, sc1, k])
-            else:
-                for k in range(k_n):
-                    for which in range(3):
-                        arr = w if which == 0 else (m if which == 1 else v)
-                        s00 = _s_value(arr, frame, sr0, sc0, k, h, wd, c, r, w0, s0_sq, which)
-                        s10 = _s_value(arr, frame, sr0, sc1, k, h, wd, c + 1, r, w0, s0_sq, which)
-                        s01 = _s_value(arr, frame, sr1, sc0, k, h, wd, c, r + 1, w0, s0_sq, which)
-                        s11 = _s_value(arr, frame, sr1, sc1, k, h, wd, c + 1, r + 1, w0, s0_sq, which)
-                        val = f_y * (f_x * s00 + gx * s10) + gy * (f_x * s01 + gx * s11)
-                        if which == 0:
-                            w2[r, c, k] = val
-                        elif which == 1:
-                            m2[r, c, k] = val
-                        else:
-                            v2[r, c, k] = val
-            b = _gmm_update_pixel(w2, m2, v2, r, c, x, k_n, alpha_w, d2, w0, s0_sq, min_var)
-            bw[r, c] = 1 if abs(x - b) > t else 0
-
-
 @njit(cache=True, nogil=True)
 def gmm_background(w, m):
     """Background image B = Σ_k w_k m_k (eq. 8) of an (H, W, K) model, float32 (H, W)."""
@@ -449,53 +388,6 @@ def step_field3(w, m, v, w2, m2, v2, off_x, off_y, off_x2, off_y2, frame, bw, hm
             bw[r, c] = 1 if abs(x - b) > t else 0
 
 
-@njit(cache=True, nogil=True, inline="always")
-def _lerp2(p, r0, c0, r1, c1, k, f_x, gx, f_y, gy):
-    return f_y * (f_x * p[r0, c0, k] + gx * p[r0, c1, k]) + gy * (f_x * p[r1, c0, k] + gx * p[r1, c1, k])
-
-
-@njit(cache=True, nogil=True)
-def step_interp3(w, m, v, w2, m2, v2, frame, bw, i_x, i_y, f_x, f_y, alpha_w, d2, t, w0, s0_sq, min_var):
-    """``step_interp`` for K = 3 (same arguments and semantics); the border band falls back to the generic path."""
-    h, wd, _ = w.shape
-    gx = 1.0 - f_x
-    gy = 1.0 - f_y
-    for r in range(h):
-        sr0 = r + i_y - 1
-        sr1 = sr0 + 1
-        interior_rows = 0 <= sr0 and sr1 < h
-        for c in range(wd):
-            x = np.float64(frame[r, c])
-            sc0 = c + i_x - 1
-            sc1 = sc0 + 1
-            if interior_rows and 0 <= sc0 and sc1 < wd:
-                wa = _lerp2(w, sr0, sc0, sr1, sc1, 0, f_x, gx, f_y, gy)
-                wb = _lerp2(w, sr0, sc0, sr1, sc1, 1, f_x, gx, f_y, gy)
-                wc = _lerp2(w, sr0, sc0, sr1, sc1, 2, f_x, gx, f_y, gy)
-                ma = _lerp2(m, sr0, sc0, sr1, sc1, 0, f_x, gx, f_y, gy)
-                mb = _lerp2(m, sr0, sc0, sr1, sc1, 1, f_x, gx, f_y, gy)
-                mc = _lerp2(m, sr0, sc0, sr1, sc1, 2, f_x, gx, f_y, gy)
-                va = _lerp2(v, sr0, sc0, sr1, sc1, 0, f_x, gx, f_y, gy)
-                vb = _lerp2(v, sr0, sc0, sr1, sc1, 1, f_x, gx, f_y, gy)
-                vc = _lerp2(v, sr0, sc0, sr1, sc1, 2, f_x, gx, f_y, gy)
-            else:
-                vals = np.empty(9)
-                for which in range(3):
-                    arr = w if which == 0 else (m if which == 1 else v)
-                    for k in range(3):
-                        s00 = _s_value(arr, frame, sr0, sc0, k, h, wd, c, r, w0, s0_sq, which)
-                        s10 = _s_value(arr, frame, sr0, sc1, k, h, wd, c + 1, r, w0, s0_sq, which)
-                        s01 = _s_value(arr, frame, sr1, sc0, k, h, wd, c, r + 1, w0, s0_sq, which)
-                        s11 = _s_value(arr, frame, sr1, sc1, k, h, wd, c + 1, r + 1, w0, s0_sq, which)
-                        vals[which * 3 + k] = f_y * (f_x * s00 + gx * s10) + gy * (f_x * s01 + gx * s11)
-                wa, wb, wc, ma, mb, mc, va, vb, vc = (vals[0], vals[1], vals[2], vals[3], vals[4], vals[5],
-                                                      vals[6], vals[7], vals[8])
-            wa, wb, wc, ma, mb, mc, va, vb, vc, b = _update3(x, wa, wb, wc, ma, mb, mc, va, vb, vc,
-                                                             alpha_w, d2, w0, s0_sq, min_var)
-            _store3(w2, m2, v2, r, c, wa, wb, wc, ma, mb, mc, va, vb, vc)
-            bw[r, c] = 1 if abs(x - b) > t else 0
-
-
 # ------------------------------------------------------------------------------ row-separable interpolation (sw)
 # The x interpolation (eqs. 12–14) of one S row is a contiguous 1-D lerp over W·K floats with the neighbour K floats
 # further on, and the y interpolation (eqs. 15–17) of two Sx rows is another; written as flat loops over slices
@@ -506,8 +398,7 @@ def step_interp3(w, m, v, w2, m2, v2, frame, bw, i_x, i_y, f_x, f_y, alpha_w, d2
 
 @njit(cache=True, nogil=True, inline="always")
 def _sx_fill_column(plane, which, frame, sr, b, c, i_x, fx, gx, w0, s0_sq, out):
-    """Sx(c, b) of one column whose S samples are (partly) fill, into the flat row ``out``. Written out per plane
-    rather than through ``_s_value``: the generic path cost ~0.6 ms per 640×480 frame for these few columns."""
+    """Sx(c, b) of one column whose S samples are (partly) fill, into the flat row ``out``."""
     h, wd, k_n = plane.shape
     sc0 = c + i_x - 1
     row_ok = 0 <= sr < h
@@ -557,8 +448,15 @@ def _sx_row(plane, which, frame, b, i_x, i_y, fx, gx, w0, s0_sq, out):
 
 @njit(cache=True, nogil=True)
 def step_interp_rows(w, m, v, w2, m2, v2, frame, bw, i_x, i_y, f_x, f_y, alpha_w, d2, t, w0, s0_sq, min_var):
-    """``step_interp`` computed row-separably with float32 interpolation (same arguments; equal to it within
-    float32 rounding, ~1e-7 relative; tests/test_gmm.py compares them)."""
+    """The paper's compensation (``sw``): integer shift onto the (H+1) × (W+1) grid S with the fill rules, then
+    interpolation in x then y (eqs. 12–17), then GMM update and BW, one output row at a time.
+
+    S(u, v) = M(u + I_x - 1, v + I_y - 1) inside the frame, else fill (w0, X(min(u, W-1), min(v, H-1)), s0²).
+    Sx(u, v) = f_x S(u, v) + (1 - f_x) S(u + 1, v); M'(u, v) = f_y Sx(u, v) + (1 - f_y) Sx(u, v + 1).
+    w, m, v: the model, (H, W, K) float32; w2, m2, v2: the new model out, same shape; frame: (H, W) uint8;
+    bw: (H, W) uint8 out (0/1). i_x, i_y, f_x, f_y: eqs. 10–11 of the sampling offset p = -d. The interpolation
+    runs in float32 (the model's precision), the update in float64; tests/test_compensation.py compares the result
+    with an independent numpy implementation of both."""
     h, wd, k_n = w.shape
     n = wd * k_n
     fx = np.float32(f_x)

@@ -6,8 +6,14 @@ import cv2
 import numpy as np
 import pytest
 
-from detector import _kernels
-from detector.gmm import CompensationMode, compensate_reference, make_sw, make_sw_carry, split_offset
+from detector.gmm import (
+    CompensationMode,
+    ModifiedGmmDetector,
+    compensate_reference,
+    make_sw,
+    make_sw_carry,
+    split_offset,
+)
 from detector.params import GmmParams
 from detector.types import FrameMotion
 
@@ -169,9 +175,22 @@ def _ref_update(w, m, v, frame, p: GmmParams):
     return w_new, m_new, v_new, np.abs(x[..., 0] - b) > p.t
 
 
+def _detector_step(mode: CompensationMode, p: GmmParams, model, frame, motion: FrameMotion):
+    """One ``process`` of the detector of ``mode`` started from ``model`` (w, m, v): its new model and raw BW."""
+    det = ModifiedGmmDetector(p, mode=mode)
+    det.process(frame, None)  # allocates the state (and sw-carry's zero offset field)
+    for dst, src in zip((det._w, det._m, det._v), model, strict=True):
+        dst[...] = src
+    det.process(frame, motion)
+    return (*det.model(), det.raw_foreground())
+
+
 @pytest.mark.parametrize("k", [3, 2])
 @pytest.mark.parametrize("dxdy", [(0.37, -1.62), (-2.5, 0.25), (3.0, -2.0), (0.0, 0.0)])
-def test_fused_kernels_equal_reference_compensation_plus_update(k, dxdy):
+def test_detector_kernels_equal_reference_compensation_plus_update(k, dxdy):
+    """The fused kernels each detector runs (sw: the row-separable interpolation; sw-carry: the per-pixel field;
+    gmm: the integer step; each in its K = 3 and generic-K form), driven through the detectors, give the staged
+    numpy reference of docs/algorithm.md followed by an independent numpy update."""
     rng = np.random.default_rng(7)
     p = GmmParams(k=k)
     w = rng.random((H, W, k)).astype(np.float32)
@@ -181,31 +200,19 @@ def test_fused_kernels_equal_reference_compensation_plus_update(k, dxdy):
     v = (rng.random((H, W, k)) * 200 + 16).astype(np.float32)
     frame = np.clip(base + rng.normal(0, 15, (H, W)), 0, 255).astype(np.uint8)
     motion = FrameMotion(*dxdy)
-    rw, rm, rv = compensate_reference(w, m, v, frame, motion, p)
-    ew, em, ev, ebw = _ref_update(rw, rm, rv, frame, p)
-    ix, fx = split_offset(-motion.dx_px)
-    iy, fy = split_offset(-motion.dy_px)
-    args = (p.alpha_w, p.d**2, p.t, p.w0, p.s0_sq, p.min_var)
-    kernels = [_kernels.step_interp, _kernels.step_interp_rows] + ([_kernels.step_interp3] if k == 3 else [])
-    for kern in kernels:
-        out = [np.empty_like(w) for _ in range(3)]
-        bw = np.empty((H, W), np.uint8)
-        kern(w, m, v, *out, frame, bw, ix, iy, fx, fy, *args)
-        np.testing.assert_allclose(out[0], ew, atol=2e-5, err_msg=kern.__name__)
-        np.testing.assert_allclose(out[1], em, atol=2e-3, err_msg=kern.__name__)
-        np.testing.assert_allclose(out[2], ev, atol=2e-2, rtol=1e-4, err_msg=kern.__name__)
-        # BW may differ only where |X - B| is within float rounding of T
-        assert np.count_nonzero((bw > 0) != ebw) <= 2, kern.__name__
+    cases = [(CompensationMode.INTERPOLATE, motion, CompensationMode.INTERPOLATE),
+             (CompensationMode.NONE, FrameMotion(0.0, 0.0), CompensationMode.NONE)]
     if float(motion.dx_px).is_integer() and float(motion.dy_px).is_integer():
-        rw, rm, rv = compensate_reference(w, m, v, frame, motion, p, CompensationMode.CARRY)
+        cases.append((CompensationMode.CARRY, motion, CompensationMode.CARRY))  # integer: no remainder to carry
+    for mode, ref_motion, ref_mode in cases:
+        rw, rm, rv = compensate_reference(w, m, v, frame, ref_motion, p, ref_mode)
         ew, em, ev, ebw = _ref_update(rw, rm, rv, frame, p)
-        for kern in [_kernels.step_integer] + ([_kernels.step_integer3] if k == 3 else []):
-            out = [np.empty_like(w) for _ in range(3)]
-            bw = np.empty((H, W), np.uint8)
-            kern(w, m, v, *out, frame, bw, int(-motion.dx_px), int(-motion.dy_px), *args)
-            np.testing.assert_allclose(out[0], ew, atol=2e-5, err_msg=kern.__name__)
-            np.testing.assert_allclose(out[1], em, atol=2e-3, err_msg=kern.__name__)
-            assert np.count_nonzero((bw > 0) != ebw) <= 2, kern.__name__
+        ow, om, ov, obw = _detector_step(mode, p, (w, m, v), frame, motion)
+        np.testing.assert_allclose(ow, ew, atol=2e-5, err_msg=mode.value)
+        np.testing.assert_allclose(om, em, atol=2e-3, err_msg=mode.value)
+        np.testing.assert_allclose(ov, ev, atol=2e-2, rtol=1e-4, err_msg=mode.value)
+        # BW may differ only where |X - B| is within float rounding of T
+        assert np.count_nonzero(obw != ebw) <= 2, mode.value
 
 
 def _rot(axis: int, angle_rad: float) -> np.ndarray:
