@@ -34,20 +34,28 @@ def test_still_air_is_still_and_seeded_wind_repeats():
     np.testing.assert_array_equal(a.torque_body_nm, b.torque_body_nm)
 
 
-def _hover_rates_deg(wind: WindConfig, seconds: float = 3.0) -> np.ndarray:
+LIBRARY_WIND = WindConfig(gust_std_mps=0.8, torque_std_nm=0.01)  # "light turbulence" of the library (README)
+
+
+def _cruise_rates_deg(wind: WindConfig, seconds: float = 8.0) -> np.ndarray:
+    """True body rates (deg/s, (frames, 3)) of the ego cruising at the library's 6 m/s in ``wind``."""
     from sim.simulation import Simulation
 
     sc = Scenario(name="wind_probe", duration_s=seconds, seed=3,
-                  ego=EgoConfig(path=(VelocitySetpoint(0.0, (0.0, 0.0, 0.0)),)),
+                  ego=EgoConfig(path=(VelocitySetpoint(0.0, (6.0, 0.0, 0.0)),)),
                   world=dataclasses.replace(WorldConfig(texture_px=256), wind=wind))
     with Simulation(sc, render=False) as sim:
         rates = [sim.step_frame().ego.body_rates_radps for _ in range(sim.n_frames)]
     return np.degrees(np.array(rates))
 
 
-def test_turbulence_makes_the_hovering_camera_jitter():
-    calm = _hover_rates_deg(WindConfig())
-    gusty = _hover_rates_deg(WindConfig(gust_std_mps=0.8, torque_std_nm=0.01))
-    assert np.abs(calm).max() < 0.05  # a trimmed hover in still air does not rotate
-    rms = np.sqrt((gusty**2).mean(axis=0))
-    assert (rms > 0.2).all() and (rms < 10.0).all(), rms  # jitter of a few deg/s on every axis, not a tumble
+def test_turbulence_makes_the_camera_jitter_as_documented():
+    """The library's light turbulence jitters the camera by 2–3 °/s RMS (README "Scenarios"), on every axis.
+    Measured over seeds 0–7 of this 8 s cruise: 2.19–3.05 °/s RMS (norm of the three axes), 0.81–2.45 per axis."""
+    calm = _cruise_rates_deg(WindConfig())
+    assert np.abs(calm).max() < 0.05  # trimmed flight in still air does not rotate
+    gusty = _cruise_rates_deg(LIBRARY_WIND)
+    rms_axes = np.sqrt((gusty**2).mean(axis=0))
+    rms = float(np.sqrt((gusty**2).sum(axis=1).mean()))
+    assert 1.8 < rms < 3.5, rms
+    assert (rms_axes > 0.5).all() and (rms_axes < 3.0).all(), rms_axes  # roll too, which no image shift follows
