@@ -132,8 +132,9 @@ class Crash:
 class SimStep:
     """What one ``Simulation.step_frame`` returns.
 
-    ``imu``: the IMU samples with ``frame_{n-1}.t_s < t_s <= frame_n.t_s`` in time order (frame 0: the sample at
-    t = 0). ``ego`` and ``intruders`` are the true states at ``frame.t_s``.
+    ``imu``: the IMU samples with ``frame_{n-1}.t_s < t_s <= frame_n.t_s`` in time order; frame 0 gets every
+    sample with ``t_s <= 0``: the pre-flight block (``ego.imu.preflight_s`` seconds at rest, ``t_s < 0``; none
+    when it is 0) and the sample at t = 0. ``ego`` and ``intruders`` are the true states at ``frame.t_s``.
     """
 
     frame: CameraFrame

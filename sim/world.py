@@ -9,10 +9,11 @@ Rendering choices, and why:
 * The ego's own geoms are in geom group 3, which MuJoCo's default ``mjvOption`` does not draw: the forward camera
   must not see its own airframe (a real one is mounted with the props out of view).
 * Shadows and multisampling are off unless the scenario's camera asks for them: on Mesa's software EGL they cost
-  4–6× in frame rate, and the camera model supplies the anti-aliasing (supersampling) instead.
+  several times the frame rate (README, "Why EGL"); edge anti-aliasing (sim/edge_aa.py, on by default) gives the
+  edges their sub-pixel positions instead.
 * The ground texture is generated in numpy (periodic by construction, so its repetition over the ground plane has no
-  seams) at ``GROUND_M_PER_PX`` metres per texel: fine enough that ego-motion is visible from 30 m altitude with a
-  640×480 / 70° camera (≈ 0.1 m per image pixel at 50 m range).
+  seams) at ``GROUND_M_PER_PX`` metres per texel: finer than the ground footprint of an image pixel wherever the
+  library's cameras see the ground (120 m above it, 640 px across 60°: at least 0.22 m per pixel, straight down).
 * Nothing collides with the intruders (contype = conaffinity = 0): the closed loop measures separation geometrically,
   and a contact would let a kinematic intruder kick the ego.
 """

@@ -67,7 +67,7 @@ def test_object_is_detected_and_boxed():
     out = det.process(img, FrameMotion(0.0, 0.0))
     assert len(out.boxes) == 1
     b = out.boxes[0]
-    assert (b.x0, b.y0, b.x1, b.y1) == (40, 20, 51, 29)  # the median window 5 keeps a 10×12 block's corners
+    assert (b.x0, b.y0, b.x1, b.y1) == (40, 20, 51, 29)  # the default 3-tap medians keep a 10×12 block's corners
     assert out.stats.foreground_px == int(out.mask.sum()) > 0
 
 
