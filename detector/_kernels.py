@@ -474,7 +474,7 @@ def step_interp_rows(w, m, v, w2, m2, v2, frame, bw, i_x, i_y, f_x, f_y, alpha_w
             _sx_row(arr, which, frame, r + 1, i_x, i_y, fx, gx, w0, s0_sq, nxt[which])
         if k_n == 3:
             # y interpolation read straight from the two Sx rows into registers, then the update: the
-            # interpolated model never goes through memory (measured ~1.5–2.5× faster than staging it in w2)
+            # interpolated model never goes through memory (docs/detector.md, "Benchmark")
             cw, cm, cv = cur[0], cur[1], cur[2]
             nw, nm, nv = nxt[0], nxt[1], nxt[2]
             frow = frame[r]

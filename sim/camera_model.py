@@ -4,39 +4,18 @@ Pipeline, in this order, for an (H, W, 3) RGB frame (``CameraModelConfig`` field
 
 1. **Anti-aliasing** (before this model; ``CameraConfig`` fields). The rasteriser samples each pixel at one point,
    so a geometric edge (a building, a pole, the ground's far edge) jumps by whole pixels while the camera turns by
-   fractions of one, and every such edge flickers; textures are already filtered (mipmaps) and do not. The
-   remedies, measured with the shimmer test of tests/test_camera_model.py (static scene with high-contrast boxes
-   and poles, 12 frames, 0.13 px / 0.07 px rotation steps, motion compensated exactly; "over T" = edge pixels
-   changing by more than the detector's threshold ``GmmParams().t`` = 35 DN) at 640×480, noise-free, with the
-   one-core rate of a whole detector-camera frame (a shared 2-core machine; ``pytest -s
-   tests/test_camera_model.py -k shimmer`` prints the current shimmer figures):
-
-   ==================================================  ==============  ==========  =====================
-   setting                                             p99 at edges    over T      one core, frames/s
-   ==================================================  ==============  ==========  =====================
-   raw (no PSF, no anti-aliasing)                      176 DN          5.4 %       –
-   PSF σ 0.6 alone (``edge_antialiasing: false``)      115 DN          6.4 %       67.9
-   PSF σ 1.0 alone                                     68 DN           6.4 %       about the same
-   edge anti-aliasing + PSF σ 0.6 (**default**)        18 DN           0.31 %      64.6
-   4× MSAA + PSF σ 0.6 (``multisample: true``)         21 DN           0.001 %     33.8
-   2×2 supersample + PSF alone                         52 DN           3.7 %       –
-   2×2 supersample + edge anti-aliasing + PSF          11 DN           0.00 %      26.7
-   ==================================================  ==============  ==========  =====================
-
-   (frames/s: ``sim.render_bench.benchmark_render_interleaved`` of the four measured settings, 5 interleaved runs
-   of 40 frames, ``LP_NUM_THREADS=0``; the machine's speed drifts by ±20 % between runs, the ratios much less.)
-
-   A wider PSF lowers the size of each jump but not the share of edge pixels whose jump crosses T (a 1-px step of
-   an edge of contrast C changes a pixel by C · erf(0.5 / (σ√2)): 0.59 C at σ 0.6, 0.38 C at σ 1.0, still above
-   35 DN for the scene's ~200 DN edges), so no PSF inside the issue's 0.5–1 px stops the shimmer. The default,
-   ``CameraConfig.edge_antialiasing`` (sim/edge_aa.py), computes each geometric edge's sub-pixel position from
-   the scene's geometry and gives the straddling pixels their area share: it leaves mostly poles and slivers
-   narrower than a pixel, which the raster shows or drops whole. 4× MSAA (``CameraConfig.multisample``, which
-   turns edge anti-aliasing off) also resolves those, at ~2× the frame on llvmpipe (per-sample depth and colour
-   work plus a 2.7 ms resolve; the sample count cannot be lowered below 4 there): the setting for thin-structure
-   studies, or on a GPU. ``supersample`` = N > 1 renders at (N·H, N·W) and averages each N×N block
-   (``cv2.resize(..., INTER_AREA)``, the exact box filter); edge anti-aliasing then works at the render's size,
-   where the thin poles are twice as wide, and the two together leave no edge pixel over T (at ~2.4× the frame).
+   fractions of one, and every such edge flickers; textures are already filtered (mipmaps) and do not. A wider PSF
+   lowers the size of each jump but not the share of edge pixels whose jump crosses the detector's threshold T (a
+   1-px step of an edge of contrast C changes a pixel by C · erf(0.5 / (σ√2)): 0.59 C at σ 0.6, 0.38 C at σ 1.0,
+   still above 35 DN for ~200 DN edges). The default, ``CameraConfig.edge_antialiasing`` (sim/edge_aa.py),
+   computes each geometric edge's sub-pixel position from the scene's geometry and gives the straddling pixels
+   their area share: it leaves mostly poles and slivers narrower than a pixel, which the raster shows or drops
+   whole. 4× MSAA (``CameraConfig.multisample``, which turns edge anti-aliasing off) also resolves those, at a
+   higher cost on llvmpipe (per-sample depth and colour work plus a resolve; the sample count cannot be lowered
+   below 4 there): the setting for thin-structure studies, or on a GPU. ``supersample`` = N > 1 renders at
+   (N·H, N·W) and averages each N×N block (``cv2.resize(..., INTER_AREA)``, the exact box filter); edge
+   anti-aliasing then works at the render's size, where the thin poles are N times as wide. The flicker and the
+   frame rate of each setting are tabled in docs/rendering.md.
 2. **Lens blur (PSF).** A Gaussian point-spread function of standard deviation ``psf_sigma_px`` (pixels), separable,
    ``cv2.GaussianBlur`` with reflected borders. Real lenses + sensors resolve about 0.5–1 px; the PSF also turns the
    residual aliasing steps of step 1 into ramps.
@@ -65,11 +44,9 @@ frame comes from a counter-based stream keyed by that seed: 64-bit word j of the
 inverse-CDF table of the standard normal (2^14 levels, truncated at ±3.8σ, rescaled to unit variance). Every frame
 and every value gets fresh deviates, no noise bank is reused: frame seeds s1, s2 give overlapping word sequences
 only if (s2 - s1) times the inverse of that odd constant mod 2^64 is within one frame's word count (230 400 at
-640×480) of 0, probability
-~2^-45 per pair of frames. Being counter-based, the words of a row are
-computed in one vectorised loop instead of a serial xorshift chain: the noise kernel takes ~1.0 ms per
-640×480×3 frame here instead of ~1.55 ms (the old xorshift64* stream), and ``Generator.standard_normal`` alone
-would take ~9 ms. Bit-identical for the same seed: same seed + same input ⇒ same output.
+640×480) of 0, probability ~2^-45 per pair of frames. Being counter-based, the words of a row are computed in one
+vectorised loop rather than a serial generator chain (timings: docs/rendering.md). Bit-identical for the same seed:
+same seed + same input ⇒ same output.
 
 Speed: everything after the render is one pass of OpenCV (resize, blur) plus one numba kernel (noise, gain,
 quantisation and the GL bottom-up row flip, fused), all single-threaded, on reused buffers.

@@ -2,8 +2,8 @@
 
 Why: the rasteriser samples each pixel at its centre, so the outline of a building, a pole or the ground's far
 edge jumps by a whole pixel when the camera turns by a fraction of one, and a background subtractor reports the
-jump as motion (textures are mipmapped and do not jump). 4× MSAA fixes it but costs ~2× the frame on llvmpipe.
-This module fixes most of it for a few percent of the frame, in the spirit of geometric post-process anti-aliasing
+jump as motion (textures are mipmapped and do not jump). 4× MSAA fixes it at a large cost on llvmpipe. This
+module fixes most of it for a small part of the frame time, in the spirit of geometric post-process anti-aliasing
 (GPAA): the scene's geometry is known exactly, so each edge's sub-pixel position is computed instead of sampled,
 and the pixels that straddle it are re-mixed by the area the edge really gives each.
 
@@ -40,21 +40,10 @@ Method, per frame (one numba kernel builds the segments, one re-mixes the pixels
    ``DEPTH_TOLERANCE`` × z_e of it, that is on the edge's own surface. An edge behind a nearer object has both
    pixels nearer; a sliver narrower than a pixel has both farther; both are left alone.
 
-Measured (tests/test_camera_model.py and tests/test_edge_aa.py print them; noise-free, PSF σ 0.6; "over T" =
-edge pixels changing by more than the detector threshold, 35 DN, between frames 0.13 / 0.07 px of rotation apart,
-motion compensated exactly):
-
-=====================================================  ==========  =========  ===========
-scene, 640×480                                         PSF alone   default    4× MSAA
-=====================================================  ==========  =========  ===========
-bench scene (boxes, 0.3 m poles, the ground's edge)    6.4 %       0.31 %     0.001 %
-world with 60 trees, 25 roofed buildings, 25 poles     2.4 %       0.15 %     0.00 %
-=====================================================  ==========  =========  ===========
-
-The cost on one core at 640×480: ~1.4 ms per frame on the bench scene (depth read-back ~0.7 ms, copy, segments and
-re-mix), against ~17 ms for the whole frame; MSAA costs ~14 ms more. Limits: objects and slivers narrower than about
-a pixel still appear and vanish with the raster (no pixel of theirs to re-mix: most of what is left above); where
-two edges meet (a corner) the mix is approximate.
+Limits: objects and slivers narrower than about a pixel still appear and vanish with the raster (no pixel of
+theirs to re-mix: most of the flicker left); where two edges meet (a corner) the mix is approximate. The flicker
+left and the cost per frame are tabled in docs/rendering.md (tests/test_camera_model.py and tests/test_edge_aa.py
+print the flicker).
 """
 
 from __future__ import annotations

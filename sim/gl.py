@@ -24,7 +24,7 @@ naming the fix (install the Mesa EGL/OSMesa libraries, or set ``MUJOCO_GL``).
 (the same resources ``mujoco.Renderer`` holds, with an idempotent ``close()``). It exists because the camera needs
 two things ``mujoco.Renderer`` does not offer: rendering a pixel-exact sub-window of the image (the segmentation
 pass only renders the few pixels around intruders) and reading the raw segmentation colours without the per-frame
-Python decoding ``mujoco.Renderer.render`` does (about 7 ms at 640x480 on llvmpipe).
+Python decoding ``mujoco.Renderer.render`` does (docs/rendering.md has its cost).
 """
 
 from __future__ import annotations
@@ -251,8 +251,8 @@ class OffscreenRenderer:
         radially); one pixel of a pinhole camera of focal length f subtends at most 1 / f rad (at the principal
         point). With f >= 1.5 F every pixel is smaller than every texel, the texture is magnified (mip level 0,
         the ``GL_LINEAR`` magnification filter) wherever it is drawn, and a ``GL_LINEAR`` minification filter
-        gives the same pixels while llvmpipe skips the per-pixel level-of-detail work of a mipmapped cube map:
-        1.6 ms less per 640×480 frame on one core (tests/test_render_speed.py checks the pixels are identical).
+        gives the same pixels while llvmpipe skips the per-pixel level-of-detail work of a mipmapped cube map
+        (docs/rendering.md; tests/test_render_speed.py checks the pixels are identical).
         Best effort: any failure leaves MuJoCo's filter (slower, same image).
         """
         ids = [
