@@ -4,7 +4,7 @@ Why one fused per-pixel kernel: the model is 3 × K float32 values per pixel (36
 compensation (integer shift + x then y interpolation, docs/algorithm.md), the GMM update (eqs. 1–7), the weight
 normaliser, the background (eq. 8) and the BW decision (eq. 9) in one pass over the pixels reads the previous model
 once and writes the new one once; separate numpy/OpenCV stages would stream the whole model through memory three or
-four times, which is what made the staged versions slower than OpenCV's MOG2. The kernel writes into a second set of
+four times (docs/detector.md, "The GMM kernels"). The kernel writes into a second set of
 buffers (double buffering), because the shift reads neighbours that an in-place update would already have changed.
 
 Arithmetic is float64 in registers, stored as float32 (numba would promote the Python scalars anyway; on a CPU
@@ -284,9 +284,9 @@ def _field_row(hm, off_x, off_y, off_x2, off_y2, r, src, qx, qy):
     the current frame).
 
     Two passes over the row, with 32-bit indices and selects instead of ifs on the data: q and the cell nearest it,
-    then the gathers. This form took 1.5 ms at 640×480 where one fused scalar loop took 3.5 ms (same results, bit for bit);
-    computed row by row ahead of the update because fused into the update loop the dependent loads (q → offset →
-    model) cost about 40 % more time.
+    then the gathers (bit for bit the results of one fused scalar loop, and faster: docs/detector.md, "Benchmark").
+    Computed row by row ahead of the update rather than inside its loop, where the dependent loads (q → offset →
+    model) stall it.
     """
     h, wd = off_x.shape
     x0 = hm[0, 1] * r + hm[0, 2]  # q = H·(c, r, 1) = (x0 + h00 c, y0 + h10 c) / (z0 + h20 c)
