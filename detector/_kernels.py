@@ -391,7 +391,7 @@ def step_field3(w, m, v, w2, m2, v2, off_x, off_y, off_x2, off_y2, frame, bw, hm
 # ------------------------------------------------------------------------------ row-separable interpolation (sw)
 # The x interpolation (eqs. 12–14) of one S row is a contiguous 1-D lerp over W·K floats with the neighbour K floats
 # further on, and the y interpolation (eqs. 15–17) of two Sx rows is another; written as flat loops over slices
-# (indices provably non-negative, so no wrap-around checks) LLVM vectorises both, 6× faster than per-pixel gathers.
+# (indices provably non-negative, so no wrap-around checks) LLVM vectorises both (docs/detector.md, "The GMM kernels").
 # Each S row's Sx is computed once and used by the two output rows that need it (rolling buffers). The interpolation
 # runs in float32 arithmetic (the model's precision); the GMM update stays float64 in registers.
 
