@@ -53,6 +53,7 @@ import mujoco
 import numba
 import numpy as np
 
+from detector.geometry import fovy_from_hfov, hfov_from_fovy, matrix_from_quat_wxyz
 from detector.types import (
     ZERO_MOTION,
     Box,
@@ -143,20 +144,12 @@ def intrinsics_from_fovy(width_px: int, height_px: int, fovy_deg: float) -> Came
     return CameraIntrinsics(int(width_px), int(height_px), fy, fy, (width_px - 1) / 2.0, (height_px - 1) / 2.0)
 
 
-def fovy_from_hfov(width_px: int, height_px: int, hfov_deg: float) -> float:
-    """The MuJoCo ``fovy`` (degrees) that gives a horizontal field of view ``hfov_deg`` at W × H, square pixels."""
-    return math.degrees(2.0 * math.atan(math.tan(math.radians(hfov_deg) / 2.0) * height_px / width_px))
-
-
 def line_of_sight_world(intrinsics: CameraIntrinsics, rotation_cam_from_body: np.ndarray, quat_wxyz: np.ndarray,
                         u_px: float, v_px: float) -> np.ndarray:
     """Unit line of sight (3,), world frame, through pixel (u_px, v_px): ``R_world_from_body(quat_wxyz) @
     rotation_cam_from_body.T @ intrinsics.pixel_to_ray_cam(u_px, v_px)``. ``quat_wxyz``: body attitude (w, x, y,
     z, body→world); ``rotation_cam_from_body`` (3, 3): camera axes (OpenCV) as rows in body coordinates."""
-    q = np.asarray(quat_wxyz, float)
-    rot = np.empty(9)
-    mujoco.mju_quat2Mat(rot, q / np.linalg.norm(q))
-    ray = rot.reshape(3, 3) @ (np.asarray(rotation_cam_from_body, float).T @ intrinsics.pixel_to_ray_cam(u_px, v_px))
+    ray = matrix_from_quat_wxyz(quat_wxyz) @ (np.asarray(rotation_cam_from_body, float).T @ intrinsics.pixel_to_ray_cam(u_px, v_px))
     return ray / np.linalg.norm(ray)
 
 
@@ -271,7 +264,7 @@ class EgoCamera:
         if w < 2 or h < 2:
             raise ValueError(f"EgoCamera: expected an image of at least 2x2 pixels, found {w}x{h}")
         fovy = float(model.cam_fovy[cam_id])
-        hfov = math.degrees(2.0 * math.atan(math.tan(math.radians(fovy) / 2.0) * w / h))
+        hfov = hfov_from_fovy(w, h, fovy)
         if abs(hfov - config.hfov_deg) > HFOV_TOLERANCE_DEG:
             raise ValueError(
                 f"EgoCamera: camera {camera_name!r} has fovy {fovy:.4f}° = hfov {hfov:.4f}° at {w}x{h}; expected "

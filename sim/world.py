@@ -9,10 +9,11 @@ Rendering choices, and why:
 * The ego's own geoms are in geom group 3, which MuJoCo's default ``mjvOption`` does not draw: the forward camera
   must not see its own airframe (a real one is mounted with the props out of view).
 * Shadows and multisampling are off unless the scenario's camera asks for them: on Mesa's software EGL they cost
-  4–6× in frame rate, and the camera model supplies the anti-aliasing (supersampling) instead.
+  several times the frame rate (README, "Why EGL"); edge anti-aliasing (sim/edge_aa.py, on by default) gives the
+  edges their sub-pixel positions instead.
 * The ground texture is generated in numpy (periodic by construction, so its repetition over the ground plane has no
-  seams) at ``GROUND_M_PER_PX`` metres per texel: fine enough that ego-motion is visible from 30 m altitude with a
-  640×480 / 70° camera (≈ 0.1 m per image pixel at 50 m range).
+  seams) at ``GROUND_M_PER_PX`` metres per texel: finer than the ground footprint of an image pixel wherever the
+  library's cameras see the ground (120 m above it, 640 px across 60°: at least 0.22 m per pixel, straight down).
 * Nothing collides with the intruders (contype = conaffinity = 0): the closed loop measures separation geometrically,
   and a contact would let a kinematic intruder kick the ego.
 """
@@ -29,6 +30,7 @@ import mujoco
 import numpy as np
 
 from detector.errors import ScenarioError
+from detector.geometry import fovy_from_hfov
 from detector.types import IntruderKind
 from scenarios.schema import CameraConfig, IntruderSpec, Scenario, StructuresConfig, check_rates
 from sim.models import QUADROTOR, UAV_INTRUDER, bird_params
@@ -381,12 +383,6 @@ class World:
 _G = mujoco.mjtGeom
 
 
-def camera_fovy_deg(cam: CameraConfig) -> float:
-    """MuJoCo's vertical field of view (deg) for the scenario's horizontal one and aspect ratio (square pixels)."""
-    half_h = math.radians(cam.hfov_deg) / 2
-    return math.degrees(2 * math.atan(math.tan(half_h) * cam.height_px / cam.width_px))
-
-
 def camera_quat_in_body(tilt_deg: float) -> np.ndarray:
     """Orientation (w, x, y, z) of the camera in the body frame.
 
@@ -566,7 +562,7 @@ def _add_ego(spec: mujoco.MjSpec, scenario: Scenario) -> None:
                     objname="imu")
     cam = ego.camera
     body.add_camera(name="ego_cam", pos=[hx + 0.02, 0, 0], quat=list(camera_quat_in_body(cam.tilt_deg)),
-                    fovy=camera_fovy_deg(cam))
+                    fovy=fovy_from_hfov(cam.width_px, cam.height_px, cam.hfov_deg))
 
 
 _NOCOLLIDE = dict(contype=0, conaffinity=0, density=0.0)
