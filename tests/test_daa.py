@@ -188,8 +188,8 @@ def test_avoided_when_the_mission_path_collides_and_the_flown_path_stays_well_cl
     assert m.ego.max_horizontal_deviation_m == pytest.approx(0.0)
     # each 2-s ramp flies 20 m up over 20 m along: 2 (sqrt(20² + 20²) - 20) m more than the path
     assert m.ego.extra_distance_m == pytest.approx(2 * (math.sqrt(800.0) - 20.0), abs=1e-9)
-    # the last applied command at t = 14 s; the descent ends within 2 m of the path at t = 15.9 s (first sample
-    # t = 16.0 s when the path is sampled every 0.25 s: deviation 0 m)
+    # the last applied command at t = 14 s; the descent is within 2 m of the path from t = 15.9 s, first seen
+    # by the 0.25-s samples at t = 16.0 s (t = 15.75 s: 2.5 m)
     assert m.ego.time_to_rejoin_s == pytest.approx(2.0)
     assert m.ego.avoidance_frames == 41
     # the same run, unequipped, ends in a collision

@@ -8,8 +8,9 @@ import math
 import numpy as np
 import pytest
 
+from detector.geometry import matrix_from_quat_wxyz
 from detector.types import Box, CameraIntrinsics
-from sim.loop.tracker import Tracker, TrackerConfig, rotation_world_from_quat
+from sim.loop.tracker import Tracker, TrackerConfig
 from sim.loop.types import TrackStatus
 
 INTR = CameraIntrinsics.from_hfov(640, 480, 60.0)
@@ -30,7 +31,7 @@ def quat_from_euler(roll: float, pitch: float, yaw: float) -> np.ndarray:
 def box_for(az: float, el: float, quat: np.ndarray, side_px: float = 6.0) -> Box:
     """The box (side ``side_px``, rounded to whole pixels) of an object on the world bearing (az, el)."""
     los = np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
-    v_cam = R_CAM_FROM_BODY @ rotation_world_from_quat(quat).T @ los
+    v_cam = R_CAM_FROM_BODY @ matrix_from_quat_wxyz(quat).T @ los
     assert v_cam[2] > 0, "object behind the camera"
     u = INTR.fx_px * v_cam[0] / v_cam[2] + INTR.cx_px
     v = INTR.fy_px * v_cam[1] / v_cam[2] + INTR.cy_px

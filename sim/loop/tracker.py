@@ -45,6 +45,7 @@ from filterpy.common import Q_discrete_white_noise
 from filterpy.kalman import KalmanFilter
 from scipy.optimize import linear_sum_assignment
 
+from detector.geometry import matrix_from_quat_wxyz
 from detector.types import Box, CameraIntrinsics
 from sim.loop.types import Track, TrackStatus
 
@@ -57,20 +58,14 @@ def _wrap_pi(angle_rad: float) -> float:
     return (angle_rad + math.pi) % _TWO_PI - math.pi
 
 
-def rotation_world_from_quat(quat_wxyz: np.ndarray) -> np.ndarray:
-    """3×3 rotation (body → world) of a (w, x, y, z) quaternion, normalised first. ValueError if it is not 4
-    finite numbers of non-zero norm."""
+def _rotation_world_from_body(quat_wxyz: np.ndarray) -> np.ndarray:
+    """3×3 rotation (body → world) of the attitude (w, x, y, z), normalised first; ValueError naming
+    ``attitude_quat_wxyz`` unless it is 4 finite numbers of non-zero norm."""
     q = np.asarray(quat_wxyz, dtype=float).reshape(-1)
-    n = float(np.linalg.norm(q)) if q.shape == (4,) else 0.0
-    if q.shape != (4,) or not np.all(np.isfinite(q)) or n < 1e-9:
+    if q.shape != (4,) or not np.all(np.isfinite(q)) or float(np.linalg.norm(q)) < 1e-9:
         raise ValueError(f"attitude_quat_wxyz: expected a (w, x, y, z) quaternion of 4 finite numbers with a "
                          f"non-zero norm, found {quat_wxyz!r}")
-    w, x, y, z = q / n
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
+    return matrix_from_quat_wxyz(q)
 
 
 def _unit(az_rad: float, el_rad: float) -> np.ndarray:
@@ -106,8 +101,8 @@ class TrackerConfig:
       object of size D at range r: an ego accelerating at ~4 m/s² towards an object of ~1 m.
     * ``initial_bearing_rate_sigma_radps`` (0.1): prior 1-σ of a new track's bearing rates. The gate then admits
       a second detection up to ~0.4 rad/s away (4σ; crossing traffic at tens of metres); a larger prior widens
-      the first gates and lets clutter chain (3 of 5 at 0.3 rad/s confirmed 11-50 false tracks in the clutter
-      test's 30 s, against 4-7 at 0.1). A threat on a collision course has a small bearing rate.
+      the first gates and lets clutter chain (3 of 5 with the size gate, 3 boxes a frame: 14-35 false tracks in
+      30 s at 0.3 rad/s, 4-7 at 0.1). A threat on a collision course has a small bearing rate.
     * ``initial_inverse_size_rate_sigma`` (20.0): prior 1-σ of ρ' (1/rad/s): a closing speed of ~20 m/s on an
       object of ~1 m.
     * ``size_gate_ratio`` (2.0): a box is only associated with a track if its angular size is within this factor
@@ -203,7 +198,6 @@ class Tracker:
         self.rotation_cam_from_body = r
         self.frame_period_s = float(frame_period_s)
         self.config = config if config is not None else TrackerConfig()
-        self._k_inv = np.linalg.inv(intrinsics.matrix())
         self._tracks: list[_TrackState] = []
         self._next_id = 1
         self._t_s: float | None = None
@@ -220,7 +214,7 @@ class Tracker:
     def measure(self, box: Box, attitude_quat_wxyz: np.ndarray) -> BearingMeasurement:
         """The bearing and angular size of ``box`` (pixels) seen with the attitude ``attitude_quat_wxyz``
         (w, x, y, z, body → world)."""
-        r_wc = rotation_world_from_quat(attitude_quat_wxyz) @ self.rotation_cam_from_body.T
+        r_wc = _rotation_world_from_body(attitude_quat_wxyz) @ self.rotation_cam_from_body.T
         return self._measure(box, r_wc)
 
     def update(self, t_s: float, boxes: Sequence[Box], attitude_quat_wxyz: np.ndarray) -> tuple[Track, ...]:
@@ -229,7 +223,7 @@ class Tracker:
         if not math.isfinite(t_s) or (self._t_s is not None and t_s <= self._t_s):
             raise ValueError(f"Tracker.update: t_s: expected a finite time after the previous frame's "
                              f"{self._t_s!r} s, found {t_s!r}")
-        r_wc = rotation_world_from_quat(attitude_quat_wxyz) @ self.rotation_cam_from_body.T
+        r_wc = _rotation_world_from_body(attitude_quat_wxyz) @ self.rotation_cam_from_body.T
         dt = self.frame_period_s if self._t_s is None else t_s - self._t_s
         self._t_s = float(t_s)
         measurements = [self._measure(b, r_wc) for b in boxes]
@@ -276,12 +270,10 @@ class Tracker:
             raise ValueError(f"Tracker: box: expected x0 <= x1 and y0 <= y1, found {box!r}")
         cx = 0.5 * (box.x0 + box.x1)
         cy = 0.5 * (box.y0 + box.y1)
-        rays = self._k_inv @ np.array([[cx, box.x0 - 0.5, box.x1 + 0.5],
-                                       [cy, box.y0 - 0.5, box.y1 + 0.5],
-                                       [1.0, 1.0, 1.0]])
-        rays /= np.linalg.norm(rays, axis=0)
-        size = float(np.arccos(np.clip(rays[:, 1] @ rays[:, 2], -1.0, 1.0)))
-        los = r_wc @ rays[:, 0]
+        # rows: the centre's ray, the outer top-left and bottom-right corners' rays (camera axes, unit)
+        rays = self.intrinsics.pixel_to_ray_cam([cx, box.x0 - 0.5, box.x1 + 0.5], [cy, box.y0 - 0.5, box.y1 + 0.5])
+        size = float(np.arccos(np.clip(rays[1] @ rays[2], -1.0, 1.0)))
+        los = r_wc @ rays[0]
         az = math.atan2(float(los[1]), float(los[0]))
         el = math.atan2(float(los[2]), math.hypot(float(los[0]), float(los[1])))
         return BearingMeasurement(az, el, size, los, box)
