@@ -128,7 +128,7 @@ class DaaConfig:
     ``max_range_m`` (inf): "in range" for missed intruders: the true box's larger side is at least this many
     pixels (the detectors' 3-px median filters keep objects of 2 px and more; 4 px leaves a pixel of
     segmentation margin) and the true range at most this. (In physics-only frames the true boxes are the
-    projected bounding volumes, a few pixels larger than the rendered objects.) ``rejoin_tolerance_m`` (2.0):
+    projected bounding spheres of the intruder's geoms, larger than the rendered object's pixels.) ``rejoin_tolerance_m`` (2.0):
     back on the mission path once within this of the mission reference (3-D), about the path-following error of
     the controller in light turbulence. ``detection_warmup_frames`` (10): frames not scored for detection, as
     ``uavtb eval`` (the GMM is still learning the background).

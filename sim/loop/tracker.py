@@ -77,8 +77,8 @@ def _unit(az_rad: float, el_rad: float) -> np.ndarray:
 class TrackerConfig:
     """Tracker settings (docs/loop.md, "Tracker"). Frame counts are camera frames; angles are radians.
 
-    * ``m_hits`` of ``n_window`` (5 of 8): confirmation. Five hits in eight frames (at least 0.17 s at 30 Hz, a
-      small part of the seconds of warning a DAA needs) confirm a real object through three dropped detections,
+    * ``m_hits`` of ``n_window`` (5 of 8): confirmation. Five hits in eight frames (at best 0.13 s after the first
+      detection at 30 Hz, a small part of the seconds of warning a DAA needs) confirm a real object through three dropped detections,
       while a false alarm must recur five times on its predicted bearing, inside the gate, at a consistent size.
       Uniform random clutter at 640x480, 30 s, three seeds (docs/loop.md): at 3 boxes a frame 3 of 5 confirms 4-7
       false tracks, 4 of 6 none, 5 of 8 none; at 5 boxes a frame 4 of 6 confirms 1-3 and 5 of 8 0-1.
