@@ -162,6 +162,65 @@ def test_a_confirmed_track_coasts_then_is_deleted_after_k_misses():
     assert trk.update(0.0, [box], quat)[0].track_id == 1
 
 
+def clipped_box(az: float, el: float, quat: np.ndarray, side_px: float) -> Box | None:
+    """``box_for`` clipped to the image, as a detector sees an object at the border; None once it is outside."""
+    b = box_for(az, el, quat, side_px)
+    x0, y0, x1, y1 = max(b.x0, 0), max(b.y0, 0), min(b.x1, INTR.width_px - 1), min(b.y1, INTR.height_px - 1)
+    return Box(x0, y0, x1, y1) if x0 <= x1 and y0 <= y1 else None
+
+
+def test_a_track_survives_the_camera_yawing_it_out_of_the_image_and_back():
+    """The ego yaws so that an object on a fixed bearing slides out across the left border (its box clipped
+    smaller and smaller), stays out of the image for ~1 s (30 frames: twice the in-view miss limit) and comes
+    back: one id throughout, its bearing right when it returns."""
+    trk = tracker()
+    az_true, el_true = 0.0, 0.02
+    ids, n_clipped, n_out = set(), 0, 0
+    for k in range(150):
+        t = k * DT
+        yaw = -0.75 * math.sin(math.pi * t / 5.0)  # to -0.75 rad at t = 2.5 s: the object 0.75 rad off axis
+        quat = quat_from_euler(0.0, 0.0, yaw)
+        b = clipped_box(az_true, el_true, quat, side_px=16.0)
+        if b is None:
+            n_out += 1
+        elif b.width_px < 16:
+            n_clipped += 1
+        tracks = trk.update(t, [] if b is None else [b], quat)
+        ids |= {tr.track_id for tr in tracks}
+        assert len(tracks) == 1, f"frame {k}: {len(tracks)} tracks"
+    assert n_out >= 30 and n_clipped >= 4
+    assert ids == {1}
+    assert tracks[0].status is TrackStatus.CONFIRMED
+    assert abs(tracks[0].azimuth_rad - az_true) < 2e-3
+
+
+def test_a_box_clipped_by_the_border_updates_the_bearing_not_the_size():
+    """A 20 px object near the left border; the camera turns so that only 5 px of it remain in the image: the
+    clipped boxes stay on the same track (a size 4x smaller is not a new object) and its size is not pulled
+    down."""
+    trk = tracker()
+    quat = quat_from_euler(0, 0, 0)
+    full = Box(2, 230, 21, 249)
+    for k in range(10):
+        tracks = trk.update(k * DT, [full], quat)
+    size_before = tracks[0].angular_size_rad
+    for k in range(10, 16):
+        tracks = trk.update(k * DT, [Box(0, 230, 4, 249)], quat)
+        assert [t.track_id for t in tracks] == [1] and tracks[0].box is not None
+    assert trk.measure(Box(0, 230, 4, 249), quat).clipped and not trk.measure(full, quat).clipped
+    assert tracks[0].angular_size_rad == pytest.approx(size_before, rel=0.1)
+
+
+def test_coasting_out_of_the_image_ends_after_max_coast_frames():
+    trk = tracker(max_coast_frames=40)
+    quat = quat_from_euler(0, 0, 0)
+    for k in range(10):
+        trk.update(k * DT, [box_for(0.0, 0.0, quat)], quat)
+    away = quat_from_euler(0, 0, 1.5)  # the object is now behind the image's left edge
+    counts = [len(trk.update((10 + m) * DT, [], away)) for m in range(1, 41)]
+    assert counts == [1] * 39 + [0]
+
+
 def test_time_to_contact_on_a_closing_object():
     """θ = D / r with r = V (t_c - t): τ should follow t_c - t. The box side is rounded to whole pixels, so the
     size is known to a pixel: τ within 15 % once the box has 6 px or more, within 5 % from 9 px."""

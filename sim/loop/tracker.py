@@ -26,10 +26,15 @@ are dropped. The gate (rad) = ``gate_min_rad`` + ``gate_sigmas`` × the predicte
 (state covariance plus measurement noise) + ``gate_size_fraction`` × the predicted angular size; a pair whose
 angular sizes differ by more than ``size_gate_ratio`` is outside the gate too.
 
+A box that touches the image border (``BearingMeasurement.clipped``) shows only part of its object: its size is
+a lower bound and its centre is biased inwards. It updates the bearing only, with the noise grown by half the
+predicted angular size, and only a box too *large* for the track is outside the size gate.
+
 Life of a track (``TrackerConfig``): a box no track takes starts a tentative track; it is confirmed once ``m_hits``
 of its last ``n_window`` frames had a box; a tentative track that can no longer reach ``m_hits`` within its first
 ``n_window`` frames is deleted; a confirmed track that misses a frame coasts (status COASTING, predicted only) and
-is deleted after ``max_misses`` consecutive misses. Confidence: the share of the last ``n_window`` frames (or of
+is deleted after ``max_misses`` consecutive misses while its predicted bearing is in the image, or after
+``max_coast_frames`` consecutive misses in all (an object the ego's yaw took out of the image). Confidence: the share of the last ``n_window`` frames (or of
 the track's age, if younger) with a box.
 """
 
@@ -82,8 +87,11 @@ class TrackerConfig:
       while a false alarm must recur five times on its predicted bearing, inside the gate, at a consistent size.
       Uniform random clutter at 640x480, 30 s, three seeds (docs/loop.md): at 3 boxes a frame 3 of 5 confirms 4-7
       false tracks, 4 of 6 none, 5 of 8 none; at 5 boxes a frame 4 of 6 confirms 1-3 and 5 of 8 0-1.
-    * ``max_misses`` (15): a confirmed track is deleted after this many consecutive misses: 0.5 s at 30 Hz of
-      coasting through a detector dropout or an object passing a background of its own brightness.
+    * ``max_misses`` (15): a confirmed track is deleted after this many consecutive misses while its predicted
+      bearing is in the image: 0.5 s at 30 Hz of coasting through a detector dropout or an object passing a
+      background of its own brightness.
+    * ``max_coast_frames`` (90): ... and after this many consecutive misses in all, out of the image included
+      (3 s at 30 Hz): an ego yawing the object out of the image and back keeps its track and its τ.
     * ``gate_min_rad`` (0.005, ~2.8 px at 640 px and 60° HFOV): the smallest gate, a few pixels of box-centre
       jitter from segmentation.
     * ``gate_sigmas`` (4.0): gate half-width in predicted standard deviations (4σ keeps a true detection with
@@ -113,6 +121,7 @@ class TrackerConfig:
     m_hits: int = 5
     n_window: int = 8
     max_misses: int = 15
+    max_coast_frames: int = 90
     gate_min_rad: float = 0.005
     gate_sigmas: float = 4.0
     gate_size_fraction: float = 0.5
@@ -131,6 +140,9 @@ class TrackerConfig:
                              f"{self.m_hits!r}, n_window={self.n_window!r}")
         if not (isinstance(self.max_misses, int) and self.max_misses >= 1):
             raise ValueError(f"TrackerConfig.max_misses: expected an integer >= 1, found {self.max_misses!r}")
+        if not (isinstance(self.max_coast_frames, int) and self.max_coast_frames >= self.max_misses):
+            raise ValueError(f"TrackerConfig.max_coast_frames: expected an integer >= max_misses "
+                             f"({self.max_misses!r}), found {self.max_coast_frames!r}")
         for name in ("gate_min_rad", "gate_sigmas", "gate_size_fraction", "box_center_noise_px",
                      "box_size_noise_px", "attitude_noise_rad", "bearing_accel_radps2",
                      "inverse_size_accel_per_s2", "initial_bearing_rate_sigma_radps",
@@ -149,13 +161,15 @@ class TrackerConfig:
 
 @dataclass(frozen=True)
 class BearingMeasurement:
-    """One box seen as a bearing: azimuth, elevation and angular size (rad), and the line of sight (3,) world."""
+    """One box seen as a bearing: azimuth, elevation and angular size (rad), and the line of sight (3,) world.
+    ``clipped``: the box touches the image border, so its size is a lower bound and its centre is biased inwards."""
 
     azimuth_rad: float
     elevation_rad: float
     angular_size_rad: float
     line_of_sight: np.ndarray
     box: Box
+    clipped: bool = False
 
 
 class _TrackState:
@@ -170,6 +184,7 @@ class _TrackState:
         self.age_frames = 1
         self.hits = 1
         self.consecutive_misses = 0
+        self.misses_in_view = 0  # consecutive misses while the predicted bearing was in the image
         self.confirmed = False
 
     def predicted(self) -> tuple[float, float, float]:
@@ -241,10 +256,13 @@ class Tracker:
                 tr.box = measurements[j].box
                 tr.hits += 1
                 tr.consecutive_misses = 0
+                tr.misses_in_view = 0
                 tr.history.append(True)
             else:
                 tr.box = None
                 tr.consecutive_misses += 1
+                if self._in_view(tr, r_wc):
+                    tr.misses_in_view += 1
                 tr.history.append(False)
             while len(tr.history) > cfg.n_window:
                 tr.history.popleft()
@@ -254,7 +272,7 @@ class Tracker:
                 elif tr.age_frames >= cfg.n_window or \
                         sum(tr.history) + (cfg.n_window - tr.age_frames) < cfg.m_hits:
                     continue  # cannot reach M hits within its first N frames: a false alarm
-            elif tr.consecutive_misses >= cfg.max_misses:
+            elif tr.misses_in_view >= cfg.max_misses or tr.consecutive_misses >= cfg.max_coast_frames:
                 continue
             survivors.append(tr)
         taken = set(assigned.values())
@@ -276,7 +294,20 @@ class Tracker:
         los = r_wc @ rays[0]
         az = math.atan2(float(los[1]), float(los[0]))
         el = math.atan2(float(los[2]), math.hypot(float(los[0]), float(los[1])))
-        return BearingMeasurement(az, el, size, los, box)
+        w, h = self.intrinsics.width_px, self.intrinsics.height_px
+        clipped = box.x0 <= 0 or box.y0 <= 0 or box.x1 >= w - 1 or box.y1 >= h - 1
+        return BearingMeasurement(az, el, size, los, box, clipped)
+
+    def _in_view(self, tr: _TrackState, r_wc: np.ndarray) -> bool:
+        """Whether the track's predicted bearing projects into the image (a miss there is a detector miss; out
+        of the image it is not)."""
+        az, el, _ = tr.predicted()
+        v = r_wc.T @ _unit(az, el)
+        if v[2] <= 1e-6:
+            return False
+        u = self.intrinsics.fx_px * v[0] / v[2] + self.intrinsics.cx_px
+        w = self.intrinsics.fy_px * v[1] / v[2] + self.intrinsics.cy_px
+        return 0.0 <= u <= self.intrinsics.width_px - 1 and 0.0 <= w <= self.intrinsics.height_px - 1
 
     def _bearing_noise_rad(self) -> float:
         return math.hypot(self.config.box_center_noise_px / self.intrinsics.fx_px, self.config.attitude_noise_rad)
@@ -292,6 +323,9 @@ class Tracker:
         kf.H[0, 0] = kf.H[1, 2] = kf.H[2, 4] = 1.0
         sb = self._bearing_noise_rad()
         srho = self._size_noise_rad() / m.angular_size_rad ** 2
+        if m.clipped:  # the centre may be off by half the size, the size may be much larger than seen
+            sb += 0.5 * m.angular_size_rad
+            srho = 1.0 / m.angular_size_rad
         cos_el = max(math.cos(m.elevation_rad), 1e-3)
         kf.P = np.diag([(sb / cos_el) ** 2, (cfg.initial_bearing_rate_sigma_radps / cos_el) ** 2,
                         sb ** 2, cfg.initial_bearing_rate_sigma_radps ** 2,
@@ -352,7 +386,10 @@ class Tracker:
         if self.config.size_gate_ratio > 0:
             pred_size = np.array([tr.predicted()[2] for tr in self._tracks])
             meas_size = np.array([m.angular_size_rad for m in measurements])
-            inside &= np.abs(np.log(meas_size[None, :] / pred_size[:, None])) <= math.log(self.config.size_gate_ratio)
+            log_ratio = np.log(meas_size[None, :] / pred_size[:, None])
+            clipped = np.array([m.clipped for m in measurements])[None, :]
+            # a clipped box may be any amount smaller than the object: only too large a box is out of the gate
+            inside &= np.where(clipped, log_ratio, np.abs(log_ratio)) <= math.log(self.config.size_gate_ratio)
         rows, cols = linear_sum_assignment(np.where(inside, cost, _UNASSIGNABLE))
         return {int(i): int(j) for i, j in zip(rows, cols, strict=True) if inside[i, j]}
 
@@ -361,7 +398,14 @@ class Tracker:
         az_pred = float(kf.x[0, 0])
         z = np.array([[az_pred + _wrap_pi(m.azimuth_rad - az_pred)], [m.elevation_rad],
                       [1.0 / m.angular_size_rad]])
-        kf.update(z, R=self._measurement_noise(m.angular_size_rad, m.elevation_rad))
+        r = self._measurement_noise(m.angular_size_rad, m.elevation_rad)
+        if m.clipped:
+            # bearing only: the size is a lower bound, and the centre may be off by up to half the object
+            sb = self._bearing_noise_rad() + 0.5 * tr.predicted()[2]
+            cos_el = max(math.cos(m.elevation_rad), 1e-3)
+            kf.update(z[:2], R=np.diag([(sb / cos_el) ** 2, sb ** 2]), H=kf.H[:2])
+        else:
+            kf.update(z, R=r)
         kf.x[0, 0] = _wrap_pi(float(kf.x[0, 0]))
         if kf.x[4, 0] < 1.0:
             kf.x[4, 0] = 1.0
