@@ -66,7 +66,8 @@ def test_baseline_turns_away_and_descends_from_a_threat_left_and_above():
     assert v[1] < 0, "a threat left of the course: turn right (towards -y)"
     assert v[2] == pytest.approx(-ENVELOPE.max_descent_rate_mps), "a threat above: descend"
     assert math.degrees(math.atan2(v[1], v[0])) == pytest.approx(-60.0)
-    assert cmd.yaw_rate_radps == 0.0, "the heading is held: the camera keeps the threat in view"
+    # the camera turns towards the threat (10 deg left of the heading): 1.5/s x 10 deg
+    assert cmd.yaw_rate_radps == pytest.approx(p.config.escape.yaw_gain_per_s * math.radians(10.0))
 
 
 def test_baseline_threat_right_and_below_turns_left_and_climbs():
@@ -92,14 +93,16 @@ def test_baseline_ignores_tentative_shrinking_distant_and_passing_tracks():
     assert p.act(observation(tracks=[passing])) is None and p.alert is None
 
 
-def test_the_manoeuvre_is_held_after_the_threat_then_the_mission_resumes():
+def test_the_manoeuvre_is_held_past_the_expected_closest_approach_then_the_mission_resumes():
     p = BaselinePolicy()
     hold = p.config.escape.hold_s
-    first = p.act(observation(t_s=1.0, tracks=[track()]))
-    held = p.act(observation(t_s=1.0 + hold - 0.01))
+    threat = track()  # τ = 5 s: closest approach expected at t = 6 s
+    first = p.act(observation(t_s=1.0, tracks=[threat]))
+    held = p.act(observation(t_s=1.0 + threat.tau_s + hold - 0.01))  # the track was lost meanwhile
     assert held is not None and np.array_equal(held.velocity_mps, first.velocity_mps)
+    assert held.yaw_rate_radps == 0.0, "with the threat unseen the heading is steady"
     assert p.alert is None, "holding is not alerting"
-    assert p.act(observation(t_s=1.0 + hold + 0.05)) is None
+    assert p.act(observation(t_s=1.0 + threat.tau_s + hold + 0.05)) is None
 
 
 def _intruder(p, v, oid=1):

@@ -6,9 +6,10 @@ what it knows: the baseline judges confirmed tracks (bearings, angular size and 
 true intruder states. The oracle policy is the upper bound of what the manoeuvre can do and is always labelled as
 such.
 
-The escape rule, in words: turn away from the threat's bearing and move vertically away from it, at the envelope's
-limits, while keeping the heading (so the camera keeps the threat in view); hold that while the threat lasts and
-``hold_s`` after, then give the path back to the mission (the simulator rejoins it at a limited rate).
+The escape rule, in words: fly away from the threat's bearing and vertically away from it, at the envelope's
+limits, while turning the camera towards the threat (so it stays in view and on its track); hold that until the
+threat's closest approach is past, then give the path back to the mission (the simulator rejoins it at a limited
+rate).
 
 * Horizontal: the velocity turns ``escape_turn_deg`` from the mission course, to the side away from the threat's
   azimuth relative to the course (to the right when it is within ``head_on_deg`` of dead ahead, as the rules of
@@ -16,6 +17,12 @@ limits, while keeping the heading (so the camera keeps the threat in view); hold
   mission hovers).
 * Vertical: descend at the envelope's descent rate when the threat is above the ego's horizontal plane, climb
   otherwise (a threat exactly level is treated as above: descending keeps the threat in the upward-tilted camera).
+* Heading: a yaw rate of ``yaw_gain_per_s`` × the threat's azimuth off the ego's heading (clipped to the
+  envelope), so that the sideways escape does not carry the threat out of the forward camera's field of view.
+* Duration: the escape is held until ``hold_s`` after the threat's expected closest approach (the alert time plus
+  its time to go: τ for a track, the true time for the oracle), re-armed on every frame the threat is seen; a track
+  lost during the escape therefore does not end it. With the threat out of sight the last escape velocity is held
+  with a steady heading.
 """
 
 from __future__ import annotations
@@ -51,11 +58,12 @@ class EscapeConfig:
     escape_turn_deg: float = 60.0  # horizontal turn away from the threat, from the mission course
     head_on_deg: float = 5.0  # a threat this close to dead ahead is passed on the right
     min_escape_speed_mps: float = 4.0  # horizontal escape speed when the mission speed is lower
-    hold_s: float = 1.5  # the manoeuvre is held this long after the last frame with a threat
+    hold_s: float = 1.5  # the manoeuvre is held this long after the threat's expected closest approach
+    yaw_gain_per_s: float = 1.5  # heading rate (rad/s) per radian of threat azimuth off the heading
 
     def __post_init__(self) -> None:
         _check_positive(self, ("escape_turn_deg", "min_escape_speed_mps"))
-        _check_non_negative(self, ("head_on_deg", "hold_s"))
+        _check_non_negative(self, ("head_on_deg", "hold_s", "yaw_gain_per_s"))
 
 
 @dataclass(frozen=True)
@@ -95,27 +103,28 @@ class OracleConfig:
 
 # ------------------------------------------------------------------------------------------------ manoeuvre
 class EscapeManoeuvre:
-    """The shared escape rule (module docstring): a command from the threat's bearing, held ``hold_s`` after the
-    threat ends."""
+    """The shared escape rule (module docstring): a command from the threat's bearing and time to go, held until
+    ``hold_s`` after the threat's expected closest approach."""
 
     def __init__(self, config: EscapeConfig):
         self.config = config
         self.reset()
 
     def reset(self) -> None:
-        self._last_threat_t_s = -math.inf
+        self._until_t_s = -math.inf
         self._command: VelocityCommand | None = None
 
-    def command(self, obs: PolicyObservation, threat_azimuth_rad: float | None,
-                threat_elevation_rad: float | None) -> VelocityCommand | None:
-        """The command for this frame: a new escape command when a threat is given (its azimuth and elevation in
-        the stabilised frame of sim/loop/types.py, as seen from the ego), the held one within ``hold_s`` of the
-        last threat, else None (the mission path)."""
-        if threat_azimuth_rad is None:
-            if self._command is not None and obs.t_s - self._last_threat_t_s <= self.config.hold_s:
+    def command(self, obs: PolicyObservation, threat: tuple[float, float, float] | None) -> VelocityCommand | None:
+        """The command for this frame. ``threat``: (azimuth, elevation, time to go) of the threat seen now — rad in
+        the stabilised frame of sim/loop/types.py as seen from the ego, and s to its closest approach — or None.
+        Then: a new escape command for a threat, the held one (with a steady heading) until ``hold_s`` after the
+        last threat's expected closest approach, else None (the mission path)."""
+        if threat is None:
+            if self._command is not None and obs.t_s <= self._until_t_s:
                 return self._command
             self._command = None
             return None
+        azimuth_rad, elevation_rad, time_to_go_s = threat
         c = self.config
         env = obs.envelope
         v_mission = np.asarray(obs.mission.velocity_mps, float)
@@ -123,18 +132,25 @@ class EscapeManoeuvre:
         speed = min(speed, env.max_horizontal_speed_mps)
         course = obs.mission.yaw_rad if np.hypot(v_mission[0], v_mission[1]) < 1e-6 \
             else math.atan2(v_mission[1], v_mission[0])
-        relative = _wrap_pi(threat_azimuth_rad - course)  # > 0: the threat is left of the course
+        relative = _wrap_pi(azimuth_rad - course)  # > 0: the threat is left of the course
         away = -1.0 if relative > -math.radians(c.head_on_deg) else 1.0  # -1: turn right (clockwise)
         heading = course + away * math.radians(c.escape_turn_deg)
-        vz = -env.max_descent_rate_mps if threat_elevation_rad >= 0.0 else env.max_climb_rate_mps
-        self._command = env.clip(VelocityCommand(np.array([speed * math.cos(heading), speed * math.sin(heading), vz]),
-                                                 0.0))
-        self._last_threat_t_s = obs.t_s
-        return self._command
+        vz = -env.max_descent_rate_mps if elevation_rad >= 0.0 else env.max_climb_rate_mps
+        velocity = np.array([speed * math.cos(heading), speed * math.sin(heading), vz])
+        yaw_rate = c.yaw_gain_per_s * _wrap_pi(azimuth_rad - _heading_rad(obs.ego.quat_wxyz))
+        self._until_t_s = max(self._until_t_s, obs.t_s + max(0.0, time_to_go_s) + c.hold_s)
+        self._command = env.clip(VelocityCommand(velocity, 0.0))  # held without turning once the threat is unseen
+        return env.clip(VelocityCommand(velocity, yaw_rate))
 
 
 def _wrap_pi(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def _heading_rad(quat_wxyz: np.ndarray) -> float:
+    """Heading (rad, from world +x towards +y) of the body x axis of attitude ``quat_wxyz`` (w, x, y, z)."""
+    w, x, y, z = (float(c) for c in quat_wxyz)
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
 def _bearing(vector_world: np.ndarray) -> tuple[float, float]:
@@ -192,9 +208,9 @@ class BaselinePolicy:
         if threats:
             self.alert = Alert(observation.t_s, track_ids=tuple(sorted(t.track_id for t in threats)))
             top = threats[0]
-            return self._escape.command(observation, top.azimuth_rad, top.elevation_rad)
+            return self._escape.command(observation, (top.azimuth_rad, top.elevation_rad, top.tau_s))
         self.alert = None
-        return self._escape.command(observation, None, None)
+        return self._escape.command(observation, None)
 
 
 class OraclePolicy:
@@ -233,10 +249,11 @@ class OraclePolicy:
         if threats:
             threats.sort(key=lambda x: (x[0], x[1]))
             self.alert = Alert(observation.t_s, object_ids=tuple(sorted(oid for _, oid, _ in threats)))
-            az, el = _bearing(threats[0][2])
-            return self._escape.command(observation, az, el)
+            t_cpa, _, rel_p = threats[0]
+            az, el = _bearing(rel_p)
+            return self._escape.command(observation, (az, el, t_cpa))
         self.alert = None
-        return self._escape.command(observation, None, None)
+        return self._escape.command(observation, None)
 
 
 # ------------------------------------------------------------------------------------------------ registry
