@@ -131,7 +131,7 @@ def test_zero_rate_update_estimates_yaw_bias_in_hover():
     est = EgoMotionEstimator(INTR)
     out = []
     for t, chunk in biased:
-        est.add_imu_samples(chunk)
+        est.add_imu_batch(chunk)
         out.append(est.motion_at_frame(t))
     np.testing.assert_allclose(est.gyro_bias_radps, bias, atol=1.5e-3)
     drift = np.abs(np.sum([(m.dx_px, m.dy_px) for m in out], axis=0))
