@@ -11,6 +11,12 @@ Two sequences: ``shift`` (the image translates: the paper's model of ego-motion,
 ``detector_fps``) and ``rotate`` (the camera yaws and pitches by the same shifts and rolls 0.3° per frame, as the
 library's quadrotor does; ``detector_fps_rotating``). On ``rotate`` sw-carry resamples along the homography and sw,
 which only shifts, leaves false foreground at the image's edges for the post-processing to chew on.
+
+The ego-motion estimator's cost per camera frame (``egomotion_ms_per_frame``): a synthetic 500 Hz IMU stream (smooth
+rotation, white noise, a 2 s still segment first so that the zero-rate update runs as in a flight) fed frame by
+frame at 30 fps (``add_imu_batch`` with each frame's ~17 samples, then ``motion_at_frame``), for
+``EgoMotionEstimator`` (numba) and its reference ``FilterpyEgoMotionEstimator`` (filterpy) in the same rounds;
+medians over rounds and the median of the same-round ratios. Compilation is excluded (one untimed frame first).
 """
 
 from __future__ import annotations
@@ -48,6 +54,56 @@ def _time_mog2_apply(frames) -> float:
     return (len(frames) - 1) / (time.perf_counter() - t0)
 
 
+EGOMOTION_IMU_HZ, EGOMOTION_CAM_HZ = 500.0, 30.0
+
+
+def _egomotion_stream(seconds: float, seed: int = 5) -> list[tuple[float, list]]:
+    """(frame t_s, IMU samples since the previous frame) pairs of a synthetic flight: 2 s still, then smooth body
+    rates up to ~0.3 rad/s; gyro white noise and bias as the default ImuConfig, accelerometer reading gravity."""
+    from detector.types import ImuSample
+
+    rng = np.random.default_rng(seed)
+    t = np.arange(-2.0, seconds, 1.0 / EGOMOTION_IMU_HZ)
+    moving = (t >= 0).astype(float)[:, None]
+    rates = moving * np.stack([0.1 * np.sin(4.4 * t), 0.15 * np.sin(2.5 * t + 1.0), 0.3 * np.sin(1.6 * t)], axis=1)
+    gyro = rates + rng.normal(0, 0.005, 3) + rng.normal(0, 1.7e-4 * np.sqrt(EGOMOTION_IMU_HZ), rates.shape)
+    accel = np.array([0.0, 0.0, 9.80665]) + rng.normal(0, 2e-3 * np.sqrt(EGOMOTION_IMU_HZ), rates.shape)
+    samples = [ImuSample(float(ts), g, a) for ts, g, a in zip(t, gyro, accel, strict=True)]
+    frame_t = np.arange(0.0, seconds, 1.0 / EGOMOTION_CAM_HZ)
+    ends = np.searchsorted(t, frame_t + 1e-12, side="right")
+    return [(float(ft), samples[a:b]) for ft, a, b in zip(frame_t, np.concatenate(([0], ends[:-1])), ends,
+                                                          strict=True)]
+
+
+def _time_egomotion(cls, stream) -> float:
+    """ms per frame of ``add_imu_batch`` + ``motion_at_frame`` over stream[1:] (frame 0, with the still segment,
+    is fed untimed first: it also compiles the kernel on first use)."""
+    from detector.types import CameraIntrinsics
+
+    est = cls(CameraIntrinsics.from_hfov(640, 480, 70.0))
+    est.add_imu_batch(stream[0][1])
+    est.motion_at_frame(stream[0][0])
+    t0 = time.perf_counter()
+    for t_s, chunk in stream[1:]:
+        est.add_imu_batch(chunk)
+        est.motion_at_frame(t_s)
+    return (time.perf_counter() - t0) * 1e3 / (len(stream) - 1)
+
+
+def _measure_egomotion(seconds: float, rounds: int) -> dict:
+    """{"ms_per_frame": {name: ms}, "ratio_vs_filterpy": x} (the numba path's speed over the reference's)."""
+    from detector.egomotion import EgoMotionEstimator, FilterpyEgoMotionEstimator
+
+    stream = _egomotion_stream(seconds)
+    runs: dict[str, list[float]] = {"EgoMotionEstimator": [], "FilterpyEgoMotionEstimator": []}
+    for _ in range(rounds):
+        runs["FilterpyEgoMotionEstimator"].append(_time_egomotion(FilterpyEgoMotionEstimator, stream))
+        runs["EgoMotionEstimator"].append(_time_egomotion(EgoMotionEstimator, stream))
+    ratio = np.array(runs["FilterpyEgoMotionEstimator"]) / np.array(runs["EgoMotionEstimator"])
+    return {"ms_per_frame": {n: float(np.median(v)) for n, v in runs.items()},
+            "speedup_vs_filterpy": float(np.median(ratio))}
+
+
 def model_bytes_per_px() -> dict[str, int]:
     """Model state per pixel (each detector's ``model_bytes_per_px``). sw / gmm: w, m, s² per Gaussian, float32;
     sw-carry also its two float32 remainders (the double buffer doubles it while a frame is processed). mog2:
@@ -83,12 +139,14 @@ def _measure(n_frames: int, rounds: int, roll_deg_per_frame: float) -> tuple[dic
 
 def run_benchmarks(quick: bool = False) -> dict:
     """``{"json": {"detector_fps": {...}, "detector_fps_ratio_vs_mog2": {...}, "detector_fps_rotating": {...},
-    "detector_fps_rotating_ratio_vs_mog2": {...}, "model_bytes_per_px": {...}}, "table": markdown}``."""
+    "detector_fps_rotating_ratio_vs_mog2": {...}, "model_bytes_per_px": {...}, "egomotion_ms_per_frame": {...},
+    "egomotion_speedup_vs_filterpy": x}, "table": markdown}``."""
     prev_threads = cv2.getNumThreads()
     cv2.setNumThreads(1)
     try:
         n_frames, rounds = (12, 3) if quick else (40, 5)
         measured = {name: _measure(n_frames, rounds, roll) for name, roll in SEQUENCES}
+        ego = _measure_egomotion(2.0 if quick else 6.0, rounds)
     finally:
         cv2.setNumThreads(prev_threads)
     bpp = model_bytes_per_px()
@@ -107,9 +165,17 @@ def run_benchmarks(quick: bool = False) -> dict:
              "the camera also rolls 0.3°/frame); medians of "
              f"{rounds} rounds of {n_frames - 1} frames; ratios are medians of same-round ratios.\n\n"
              + "\n".join(lines) + "\n")
+    ego_ms = ego["ms_per_frame"]
+    table += ("\nEgo-motion estimator, one thread, 500 Hz IMU fed per 30 fps frame (add_imu_batch + motion_at_frame); "
+              f"medians of {rounds} rounds; the speed-up is the median of same-round ratios.\n\n"
+              "| estimator | ms/frame | frames/s | × filterpy |\n|---|---|---|---|\n"
+              + "".join(f"| {name} | {ms:.3f} | {1e3 / ms:.0f} | "
+                        f"×{(ego['speedup_vs_filterpy'] if name == 'EgoMotionEstimator' else 1.0):.1f} |\n"
+                        for name, ms in ego_ms.items()))
     (fps, ratios), (fps_rot, ratios_rot) = measured["shift"], measured["rotate"]
     return {"json": {"detector_fps": fps, "detector_fps_ratio_vs_mog2": ratios, "detector_fps_rotating": fps_rot,
-                     "detector_fps_rotating_ratio_vs_mog2": ratios_rot, "model_bytes_per_px": bpp},
+                     "detector_fps_rotating_ratio_vs_mog2": ratios_rot, "model_bytes_per_px": bpp,
+                     "egomotion_ms_per_frame": ego_ms, "egomotion_speedup_vs_filterpy": ego["speedup_vs_filterpy"]},
             "table": table}
 
 
