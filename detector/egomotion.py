@@ -43,8 +43,8 @@ Two implementations of the same equations:
 * ``FilterpyEgoMotionEstimator``: the straightforward formulation, filterpy's ``ExtendedKalmanFilter`` per sample
   (its predict P = F P Fᵀ + Q, its update with K = P Hᵀ (H P Hᵀ + R)⁻¹ and the Joseph form
   P = (I - K H) P (I - K H)ᵀ + K R Kᵀ). It is the reference: tests/test_egomotion.py checks that both give the same
-  estimates to float rounding, and ``uavtb bench`` times both (``egomotion_ms_per_frame``). filterpy's general
-  matrices make it an order of magnitude or two slower per sample.
+  estimates to float rounding, and ``uavtb bench`` times both (``egomotion_ms_per_frame``): filterpy's general
+  matrix code costs far more per sample than these 4 × 4 filters' arithmetic.
 
 Axes: body x forward, y left, z up (the IMU's); camera x right, y down, z optical axis (OpenCV).
 """
@@ -727,7 +727,8 @@ class EgoMotionEstimator(_EstimatorBase):
     call returns zero motion and starts the frame clock). ``rotation_cam_from_body`` (3, 3): camera axes (OpenCV)
     as rows in body coordinates (x fwd, y left, z up); for a forward camera with no tilt
     ``FORWARD_CAMERA_CAM_FROM_BODY``. The filters run in a numba kernel over each batch: the equations of
-    ``FilterpyEgoMotionEstimator``, written out for these matrix sizes.
+    ``FilterpyEgoMotionEstimator``, written out for these matrix sizes. A batch costs one call into the kernel,
+    so feeding a frame's samples at once is cheaper than one ``add_imu`` each (same estimates).
     """
 
     def _reset_filters(self) -> None:
