@@ -299,8 +299,7 @@ class LoopRunner:
         t_s = step.frame.t_s
         motion = None
         if self._uses_motion:
-            for sample in step.imu:
-                self._estimator.add_imu(sample)
+            self._estimator.add_imu_batch(step.imu)
             motion = self._estimator.motion_at_frame(t_s)
         t0 = time.perf_counter()
         detections = self.detector.process(step.frame, motion)
