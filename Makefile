@@ -19,7 +19,8 @@ $(STAMP): pyproject.toml
 
 venv: $(STAMP)
 
-# Fly crossing_uav once: MP4 with ground-truth boxes, contact sheet and a recording under results/demo/.
+# Fly the collision course cc_crossing_uav unequipped and equipped (sw-carry + baseline policy) in the closed
+# loop: side-by-side MP4, plots and metrics under results/demo/.
 demo: $(STAMP)
 	$(BIN)/uavtb demo --out results/demo
 

@@ -89,17 +89,20 @@ def cmd_render(args: argparse.Namespace) -> int:
 
 def cmd_demo(args: argparse.Namespace) -> int:
     from scenarios.loader import load_scenario
-    from sim.export import run_and_write
+    from sim.loop.cli import SUMMARY_COLUMNS, fly_and_report, summary_rows
+    from sim.loop.report import summary_table
 
     sc = load_scenario(args.scenario)
     out = Path(args.out)
-    res = run_and_write(sc, recording_dir=out / "recording" / sc.name, video_dir=out, seconds=args.seconds,
-                        seed=args.seed, progress=not args.no_progress)
-    print(f"uavtb demo: flew {sc.name} ({res.n_frames} frames, {res.duration_s:g} s, seed {res.seed}; "
-          f"intruders visible in {res.frames_with_objects} frames)")
-    print(f"  video with ground-truth boxes: {res.video_path}")
-    print(f"  contact sheet:                 {res.contact_sheet_path}")
-    print(f"  recording (frames, masks, IMU): {res.recording_dir}")
+    with progress_enabled(not args.no_progress):
+        runs = fly_and_report(sc, out, detector=args.detector, policy="baseline", seed=args.seed,
+                              seconds=args.seconds, latency_frames=0, also_unequipped=True, video=True,
+                              progress=not args.no_progress)
+    print(summary_table(summary_rows(runs), SUMMARY_COLUMNS))
+    print(f"uavtb demo: flew {sc.name} unequipped and equipped ({args.detector} + baseline policy)")
+    print(f"  side by side:  {out / (sc.name + '_side_by_side.mp4')}")
+    print(f"  plots:         {out / 'separation.png'}, {out / 'timeline.png'}, {out / 'paths.png'}")
+    print(f"  metrics:       {out / 'metrics.json'}, {out / 'unequipped' / 'metrics.json'}")
     return 0
 
 
@@ -135,9 +138,11 @@ def build_parser() -> argparse.ArgumentParser:
     _add_flight_args(p)
     p.set_defaults(func=cmd_render)
 
-    p = sub.add_parser("demo", help="export and render one scenario and say where the files are")
+    p = sub.add_parser("demo", help="fly a collision course unequipped and equipped (closed loop), side by side")
     p.add_argument("--out", type=Path, default=Path("results/demo"), metavar="DIR")
-    p.add_argument("--scenario", default="crossing_uav", metavar="SCENARIO")
+    p.add_argument("--scenario", default="cc_crossing_uav", metavar="SCENARIO")
+    p.add_argument("--detector", type=sim.loop.cli.detector_name, default="sw-carry", metavar="NAME",
+                   help="detector (default sw-carry)")
     p.add_argument("--seconds", type=_positive_float, default=None, metavar="S")
     p.add_argument("--seed", type=non_negative_int, default=None, metavar="N")
     add_progress_flag(p)

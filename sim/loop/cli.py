@@ -30,7 +30,7 @@ class LoopInputError(UavtbError, ValueError):
     """A closed-loop argument is out of range or unknown: names it, the expected and the found value."""
 
 
-def _detector_name(text: str) -> str:
+def detector_name(text: str) -> str:
     known = detector_names()
     if text not in known:
         raise argparse.ArgumentTypeError(f"expected one of {', '.join(known)}, found {text!r}")
@@ -52,7 +52,7 @@ def add_commands(sub) -> None:
     p = sub.add_parser("run", help="fly a scenario in the closed loop (detector, tracker, policy) and score it for "
                                    "detect-and-avoid")
     p.add_argument("scenario", metavar="SCENARIO", help="library scenario name (see `uavtb scenarios`) or YAML path")
-    p.add_argument("--detector", type=_detector_name, default="sw-carry", metavar="NAME",
+    p.add_argument("--detector", type=detector_name, default="sw-carry", metavar="NAME",
                    help=f"detector ({', '.join(detector_names())}; default sw-carry)")
     p.add_argument("--policy", type=_policy_name, default="baseline", metavar="NAME",
                    help="avoidance policy: none (unequipped), baseline, oracle (true states; an upper bound) "
