@@ -141,6 +141,7 @@ def test_same_scenario_and_seed_export_bit_identical(two_exports):
 
 
 @pytest.mark.render
+@pytest.mark.slow
 def test_another_seed_changes_the_noise(two_exports, tmp_path):
     a, _ = two_exports
     c = _export(tmp_path / "c", seed="12345")

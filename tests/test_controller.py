@@ -74,6 +74,7 @@ def test_hover_is_held_after_a_disturbance():
     assert disturbed > math.radians(2.0)  # the push really tilted it (else this test shows nothing)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mass_kg", [1.0, 2.0])
 def test_forward_flight_at_10_mps_pitches_nose_down_and_tracks(mass_kg):
     with _hover_sim(mass_kg) as sim:

@@ -86,6 +86,7 @@ def test_sign_convention_yaw_left_moves_background_right():
     assert m.dy_px == pytest.approx(INTR.fy_px * math.tan(0.01), rel=1e-9) and abs(m.dx_px) < 1e-9
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("imu_hz,cam_hz,jitter_s", [(500.0, 30.0, 0.0), (400.0, 29.97, 0.003), (1000.0, 24.0, 0.0)])
 def test_rms_error_below_half_pixel_with_default_noise(imu_hz, cam_hz, jitter_s):
     pairs, true = _synthetic_flight(8.0, imu_hz, cam_hz, seed=3, jitter_s=jitter_s)
@@ -107,6 +108,7 @@ def test_partial_interval_is_integrated_not_dropped():
     assert rx < 0.01 and ry < 0.01, (rx, ry)
 
 
+@pytest.mark.slow
 def test_tilt_ekf_estimates_roll_pitch_gyro_bias():
     # a gently manoeuvring vehicle (rates <= 0.06 rad/s): the accelerometer is used only while hardly rotating
     cfg = ImuConfig(gyro_turn_on_bias_radps=0.0)
