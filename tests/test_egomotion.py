@@ -102,6 +102,7 @@ def _white_noise_floor_px(cam_hz: float, fx_px: float) -> float:
     return ImuConfig().gyro_noise_density_radps_rthz * math.sqrt(1.0 / cam_hz) * fx_px
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("imu_hz,cam_hz,jitter_s", [(500.0, 30.0, 0.0), (400.0, 29.97, 0.003), (1000.0, 24.0, 0.0)])
 def test_rms_error_at_the_gyro_noise_floor_once_the_bias_is_learned(imu_hz, cam_hz, jitter_s):
     """With a pre-flight segment the per-frame error is the gyro's white noise (about 0.014 px here). Measured on
@@ -124,6 +125,7 @@ def test_partial_interval_is_integrated_not_dropped():
     assert rx < 0.01 and ry < 0.01, (rx, ry)
 
 
+@pytest.mark.slow
 def test_tilt_ekf_estimates_roll_pitch_gyro_bias():
     # a gently manoeuvring vehicle (rates <= 0.06 rad/s): the accelerometer is used only while hardly rotating
     cfg = ImuConfig(gyro_turn_on_bias_radps=0.0)
