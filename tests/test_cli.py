@@ -279,7 +279,8 @@ def test_bench_with_a_section_that_cannot_be_imported_fails(monkeypatch, capsys)
 def test_bench_names_both_hosted_sections():
     from sim import bench
 
-    assert dict(bench.HOSTED_BENCH_MODULES) == {"detector": "detector.bench", "rtl": "rtl_bridge.bench"}
+    assert dict(bench.HOSTED_BENCH_MODULES) == {"detector": "detector.bench", "rtl": "rtl_bridge.bench",
+                                               "loop": "sim.loop.bench"}
 
 
 @pytest.mark.parametrize("argv", [
