@@ -144,3 +144,17 @@ def test_run_command_refuses_bad_input_with_exit_code_2(tmp_path, capsys, argv, 
     assert exc.value.code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert message in err[-1] and "Traceback" not in "\n".join(err)
+
+
+@pytest.mark.slow
+@pytest.mark.render
+def test_sw_carry_and_baseline_avoid_the_collision_course_that_the_unequipped_ego_flies_into(crossing):
+    """The real detector in the loop (rendered frames, IMU ego-motion): README "Closed loop" claims this for every
+    collision-course scenario; the test flies one of them both ways."""
+    equipped = run_scenario(crossing, LoopConfig(detector="sw-carry", policy="baseline")).metrics
+    unequipped = run_scenario(crossing, LoopConfig(detector="sw-carry", policy="none")).metrics
+    assert unequipped.outcome in (Outcome.NMAC, Outcome.COLLISION)
+    assert equipped.outcome not in (Outcome.NMAC, Outcome.COLLISION, Outcome.CRASHED), equipped.outcome
+    threat = equipped.intruders[0]
+    assert threat.first_alert is not None and threat.first_alert.time_to_mission_cpa_s > 3.0
+    assert equipped.detection.frames_scored > 0, "rendered frames are scored for detection"
