@@ -472,87 +472,62 @@ def _inverse_small(a):
 
 
 @njit(cache=True, nogil=True)
+def _matmul(a, b):
+    """a @ b for small matrices: a (n, k), b (k, m), summed over k in index order."""
+    n, kk, m = a.shape[0], a.shape[1], b.shape[1]
+    out = np.zeros((n, m))
+    for i in range(n):
+        for j in range(m):
+            acc = 0.0
+            for k in range(kk):
+                acc += a[i, k] * b[k, j]
+            out[i, j] = acc
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _matmul_t(a, b):
+    """a @ b.T for small matrices: a (n, k), b (m, k), summed over k in index order."""
+    n, kk, m = a.shape[0], a.shape[1], b.shape[0]
+    out = np.zeros((n, m))
+    for i in range(n):
+        for j in range(m):
+            acc = 0.0
+            for k in range(kk):
+                acc += a[i, k] * b[j, k]
+            out[i, j] = acc
+    return out
+
+
+@njit(cache=True, nogil=True)
 def _ekf_update(x, p, h, y, r):
     """filterpy's ``ExtendedKalmanFilter.update`` in place: x (n,), p (n, n), h (m, n) the measurement Jacobian,
     y (m,) the innovation z - h(x), r (m, m). K = P Hᵀ S⁻¹ with S = H P Hᵀ + R; x += K y;
     P = (I - K H) P (I - K H)ᵀ + K R Kᵀ."""
     n, m = x.shape[0], y.shape[0]
-    pht = np.zeros((n, m))
-    for i in range(n):
-        for j in range(m):
-            acc = 0.0
-            for k in range(n):
-                acc += p[i, k] * h[j, k]
-            pht[i, j] = acc
-    s = r.copy()
-    for i in range(m):
-        for j in range(m):
-            acc = 0.0
-            for k in range(n):
-                acc += h[i, k] * pht[k, j]
-            s[i, j] += acc
-    si = _inverse_small(s)
-    gain = np.zeros((n, m))
-    for i in range(n):
-        for j in range(m):
-            acc = 0.0
-            for k in range(m):
-                acc += pht[i, k] * si[k, j]
-            gain[i, j] = acc
+    pht = _matmul_t(p, h)
+    s = r + _matmul(h, pht)
+    gain = _matmul(pht, _inverse_small(s))
     for i in range(n):
         acc = 0.0
         for j in range(m):
             acc += gain[i, j] * y[j]
         x[i] += acc
-    ikh = np.eye(n)
+    ikh = np.eye(n) - _matmul(gain, h)
+    joseph = _matmul_t(_matmul(ikh, p), ikh)  # (I - K H) P (I - K H)ᵀ
+    noise = _matmul_t(_matmul(gain, r), gain)  # K R Kᵀ
     for i in range(n):
         for j in range(n):
-            acc = 0.0
-            for k in range(m):
-                acc += gain[i, k] * h[k, j]
-            ikh[i, j] -= acc
-    a = np.zeros((n, n))  # (I - K H) P
-    for i in range(n):
-        for j in range(n):
-            acc = 0.0
-            for k in range(n):
-                acc += ikh[i, k] * p[k, j]
-            a[i, j] = acc
-    kr = np.zeros((n, m))
-    for i in range(n):
-        for j in range(m):
-            acc = 0.0
-            for k in range(m):
-                acc += gain[i, k] * r[k, j]
-            kr[i, j] = acc
-    for i in range(n):
-        for j in range(n):
-            acc = 0.0
-            for k in range(n):
-                acc += a[i, k] * ikh[j, k]
-            acc2 = 0.0
-            for k in range(m):
-                acc2 += kr[i, k] * gain[j, k]
-            p[i, j] = acc + acc2
+            p[i, j] = joseph[i, j] + noise[i, j]
 
 
 @njit(cache=True, nogil=True)
 def _predict_cov(p, f, q_diag):
     """P = F P Fᵀ + diag(q) in place: p, f (n, n), q_diag (n,)."""
-    n = p.shape[0]
-    fp = np.zeros((n, n))
-    for i in range(n):
-        for j in range(n):
-            acc = 0.0
-            for k in range(n):
-                acc += f[i, k] * p[k, j]
-            fp[i, j] = acc
-    for i in range(n):
-        for j in range(n):
-            acc = 0.0
-            for k in range(n):
-                acc += fp[i, k] * f[j, k]
-            p[i, j] = acc + (q_diag[i] if i == j else 0.0)
+    fpf = _matmul_t(_matmul(f, p), f)
+    for i in range(p.shape[0]):
+        for j in range(p.shape[1]):
+            p[i, j] = fpf[i, j] + (q_diag[i] if i == j else 0.0)
 
 
 @njit(cache=True, nogil=True)
