@@ -77,7 +77,7 @@ WINDOW_MERGE_SLACK_PX = 16384
 #: Tolerance on CameraConfig.hfov_deg against the MuJoCo camera's fovy.
 HFOV_TOLERANCE_DEG = 0.05
 #: Physics-only frames: at most this many grid points per object when counting its projected area.
-VISIBLE_GRID_PX = 4096
+VISIBLE_GRID_PX = 1024
 
 
 def project_bounding_spheres(
@@ -123,11 +123,10 @@ def project_bounding_spheres(
     step = max(int(math.ceil(math.sqrt(nx * ny / VISIBLE_GRID_PX))), 1)
     xs = np.arange(x0, x1 + 1, step, dtype=float)
     ys = np.arange(y0, y1 + 1, step, dtype=float)
-    inside = np.zeros((len(ys), len(xs)), bool)
-    for k in range(len(r)):
-        du = (xs - cu[k]) / max(float(su[k]), 0.5)  # semi-axes of at least half a pixel: sub-pixel parts count
-        dv = (ys - cv[k]) / max(float(sv[k]), 0.5)
-        inside |= (dv[:, None] ** 2 + du[None, :] ** 2) <= 1.0
+    # semi-axes of at least half a pixel: sub-pixel parts still cover the pixel centre they sit on
+    du = (xs[None, :] - cu[:, None]) / np.maximum(su, 0.5)[:, None]  # (n, nx)
+    dv = (ys[None, :] - cv[:, None]) / np.maximum(sv, 0.5)[:, None]  # (n, ny)
+    inside = ((dv * dv)[:, :, None] + (du * du)[:, None, :] <= 1.0).any(axis=0)  # (ny, nx)
     count = int(np.count_nonzero(inside))
     if count == 0:
         return None

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.models import GRAVITY_MPS2, QuadrotorParams
+from sim.models import AIR_DENSITY_KGPM3, GRAVITY_MPS2, QuadrotorParams
 from sim.types import VelocityCommand
 
 
@@ -90,12 +90,17 @@ def matrix_to_quat(r: np.ndarray) -> np.ndarray:
 def attitude_from_thrust(thrust_dir: np.ndarray, yaw_rad: float) -> np.ndarray:
     """Rotation (3×3, body→world) whose body z is ``thrust_dir`` and whose heading is ``yaw_rad`` (body x in the
     vertical plane of the yaw direction)."""
-    z_b = np.asarray(thrust_dir, float) / np.linalg.norm(thrust_dir)
-    x_c = np.array([math.cos(yaw_rad), math.sin(yaw_rad), 0.0])
-    y_b = np.cross(z_b, x_c)
-    y_b /= np.linalg.norm(y_b)
-    x_b = np.cross(y_b, z_b)
-    return np.column_stack([x_b, y_b, z_b])
+    # Scalar arithmetic in exactly numpy's order (np.cross: a1·b2 − a2·b1, ...; norms from ndarray.dot), ~10× less
+    # overhead than np.cross on 3-vectors; the same bits.
+    f = np.asarray(thrust_dir, float)
+    n = math.sqrt(f.dot(f))
+    z0, z1, z2 = float(f[0]) / n, float(f[1]) / n, float(f[2]) / n
+    c0, c1, c2 = math.cos(yaw_rad), math.sin(yaw_rad), 0.0
+    y = np.array([z1 * c2 - z2 * c1, z2 * c0 - z0 * c2, z0 * c1 - z1 * c0])
+    ny = math.sqrt(y.dot(y))
+    y0, y1, y2 = float(y[0]) / ny, float(y[1]) / ny, float(y[2]) / ny
+    x0, x1, x2 = y1 * z2 - y2 * z1, y2 * z0 - y0 * z2, y0 * z1 - y1 * z0
+    return np.array([[x0, y0, z0], [x1, y1, z1], [x2, y2, z2]])
 
 
 def wrap_pi(a: float) -> float:
@@ -123,14 +128,16 @@ class Mixer:
     def mix(self, thrust_n: float, torque_nm: np.ndarray) -> np.ndarray:
         """Motor thrusts (4,), each in [0, thrust_max_n]."""
         tmax = self.thrust_max_n
-        rp = self._inv @ np.array([0.0, torque_nm[0], torque_nm[1], 0.0])
-        yaw = self._inv @ np.array([0.0, 0.0, 0.0, torque_nm[2]])
-        span = rp.max() - rp.min()
+        rp_arr = self._inv @ np.array([0.0, torque_nm[0], torque_nm[1], 0.0])
+        yaw = (self._inv @ np.array([0.0, 0.0, 0.0, torque_nm[2]])).tolist()
+        rp = rp_arr.tolist()  # scalars from here on: the same IEEE operations as the array code, less overhead
+        span = max(rp) - min(rp)
         if span > tmax:  # roll/pitch alone saturate: keep their ratio, shrink them to fit
-            rp *= tmax / span
+            scale = tmax / span
+            rp = [x * scale for x in rp]
         # Collective: as asked, shifted only as far as needed to keep the roll/pitch differential inside the range.
-        base = float(np.clip(thrust_n / 4.0, -rp.min(), tmax - rp.max()))
-        t = base + rp
+        base = float(min(max(thrust_n / 4.0, -min(rp)), tmax - max(rp)))
+        t = [base + x for x in rp]
         # Yaw: the largest fraction of the demand that fits.
         k = 1.0
         for ti, yi in zip(t, yaw, strict=True):
@@ -138,8 +145,8 @@ class Mixer:
                 k = min(k, (tmax - ti) / yi)
             elif yi < -1e-12:
                 k = min(k, -ti / yi)
-        t = t + max(k, 0.0) * yaw
-        return np.clip(t, 0.0, tmax)
+        k = max(k, 0.0)
+        return np.array([min(max(ti + k * yi, 0.0), tmax) for ti, yi in zip(t, yaw, strict=True)])
 
 
 class QuadrotorController:
@@ -186,28 +193,50 @@ class QuadrotorController:
         integrated yaw set-point (the scripted path gives its exact nominal yaw); ``accel_feedforward_mps2``
         (world, (3,)) is added to the velocity loop's acceleration demand (a path follower's reference
         acceleration)."""
+        # Scalar arithmetic throughout, each operation in the order of the equivalent numpy array expression (so
+        # the results are bit-identical to it); the 3-vector norms and the final projection stay ndarray.dot /
+        # matmul calls, whose summation order is BLAS's.
         g = self.gains
         v = np.asarray(velocity_mps, float)
+        v0, v1, v2 = float(v[0]), float(v[1]), float(v[2])
+        cv = command.velocity_mps
         # --- velocity loop
-        err = command.velocity_mps - v
+        e0, e1, e2 = float(cv[0]) - v0, float(cv[1]) - v1, float(cv[2]) - v2
         # Conditional integration: only near the set-point (large errors are the proportional term's job, and
         # integrating them winds the integrator up during every acceleration, which then overshoots).
-        increment = np.where(np.abs(err) < g.velocity_i_window_mps, g.velocity_i * err * self.dt_s, 0.0)
-        self._vel_integral += increment
-        np.clip(self._vel_integral, -g.velocity_i_limit_mps2, g.velocity_i_limit_mps2, out=self._vel_integral)
-        a = g.velocity_p * err + self._vel_integral
+        win, ki, dt = g.velocity_i_window_mps, g.velocity_i, self.dt_s
+        i0 = ki * e0 * dt if abs(e0) < win else 0.0
+        i1 = ki * e1 * dt if abs(e1) < win else 0.0
+        i2 = ki * e2 * dt if abs(e2) < win else 0.0
+        lim = g.velocity_i_limit_mps2
+        vi = self._vel_integral
+        s0 = min(max(float(vi[0]) + i0, -lim), lim)
+        s1 = min(max(float(vi[1]) + i1, -lim), lim)
+        s2 = min(max(float(vi[2]) + i2, -lim), lim)
+        kp = g.velocity_p
+        a0, a1, a2 = kp * e0 + s0, kp * e1 + s1, kp * e2 + s2
         if accel_feedforward_mps2 is not None:
-            a = a + np.asarray(accel_feedforward_mps2, float)
-        a[2] = float(np.clip(a[2], -g.max_vertical_accel_mps2, g.max_vertical_accel_mps2))
-        f = self.thrust_vector_n(v, a)
+            ff = accel_feedforward_mps2
+            a0, a1, a2 = a0 + float(ff[0]), a1 + float(ff[1]), a2 + float(ff[2])
+        a2 = min(max(a2, -g.max_vertical_accel_mps2), g.max_vertical_accel_mps2)
+        # thrust_vector_n: m·(a + g ẑ) − drag(v), drag = −(½ρ·CdA·|v| + k_lin)·v
+        p = self.params
+        c_drag = -(0.5 * AIR_DENSITY_KGPM3 * p.drag_area_m2 * math.sqrt(v.dot(v)) + p.linear_drag_n_per_mps)
+        m = self.mass_kg
+        f0 = m * (a0 + 0.0) - c_drag * v0
+        f1 = m * (a1 + 0.0) - c_drag * v1
+        f2 = m * (a2 + GRAVITY_MPS2) - c_drag * v2
         # Tilt limit: shrink the horizontal thrust (keep the vertical) so the thrust stays within max_tilt of up.
-        f[2] = max(f[2], 0.2 * self.mass_kg * GRAVITY_MPS2)
-        h = math.hypot(f[0], f[1])
-        h_max = f[2] * math.tan(math.radians(g.max_tilt_deg))
+        f2 = max(f2, 0.2 * self.mass_kg * GRAVITY_MPS2)
+        h = math.hypot(f0, f1)
+        h_max = f2 * math.tan(math.radians(g.max_tilt_deg))
         if h > h_max:
-            f[:2] *= h_max / h
+            scale = h_max / h
+            f0, f1 = f0 * scale, f1 * scale
             # Anti-windup: do not integrate while saturated in tilt.
-            self._vel_integral[:2] -= increment[:2]
+            s0, s1 = s0 - i0, s1 - i1
+        self._vel_integral = np.array([s0, s1, s2])
+        f = np.array([f0, f1, f2])
         # --- attitude loop
         if yaw_setpoint_rad is None:
             self.yaw_setpoint_rad += command.yaw_rate_radps * self.dt_s
@@ -220,18 +249,28 @@ class QuadrotorController:
         q_err = quat_mul(q_conj, q_des)  # rotation from the current to the desired attitude, body frame
         sgn = 1.0 if q_err[0] >= 0 else -1.0
         r = quat_to_matrix(q)
-        rate_sp = 2.0 * sgn * q_err[1:] * np.array([g.attitude_p_roll_pitch, g.attitude_p_roll_pitch,
-                                                      g.attitude_p_yaw])
-        rate_sp += r.T @ np.array([0.0, 0.0, command.yaw_rate_radps])
+        k2 = 2.0 * sgn
+        krp, ky = g.attitude_p_roll_pitch, g.attitude_p_yaw
+        yr = command.yaw_rate_radps
+        # + R^T (0, 0, yaw rate): the yaw-rate feed-forward in body axes (as r.T @ (0, 0, ω): zeros included)
+        rate0 = k2 * float(q_err[1]) * krp + ((float(r[0, 0]) * 0.0 + float(r[1, 0]) * 0.0) + float(r[2, 0]) * yr)
+        rate1 = k2 * float(q_err[2]) * krp + ((float(r[0, 1]) * 0.0 + float(r[1, 1]) * 0.0) + float(r[2, 1]) * yr)
+        rate2 = k2 * float(q_err[3]) * ky + ((float(r[0, 2]) * 0.0 + float(r[1, 2]) * 0.0) + float(r[2, 2]) * yr)
         lim_rp, lim_y = math.radians(g.max_rate_roll_pitch_dps), math.radians(g.max_rate_yaw_dps)
-        rate_sp = np.clip(rate_sp, [-lim_rp, -lim_rp, -lim_y], [lim_rp, lim_rp, lim_y])
-        # --- rate loop
-        w = np.asarray(body_rates_radps, float)
-        j = self.inertia_kgm2
-        kp = np.array([g.rate_p_roll_pitch, g.rate_p_roll_pitch, g.rate_p_yaw])
-        torque = j * (kp * (rate_sp - w)) + np.cross(w, j * w)
+        rate0 = min(max(rate0, -lim_rp), lim_rp)
+        rate1 = min(max(rate1, -lim_rp), lim_rp)
+        rate2 = min(max(rate2, -lim_y), lim_y)
+        # --- rate loop: τ = J·K_rate·(ω* − ω) + ω × Jω
+        w = body_rates_radps
+        w0, w1, w2 = float(w[0]), float(w[1]), float(w[2])
+        j0, j1, j2 = (float(x) for x in self.inertia_kgm2)
+        kr, kry = g.rate_p_roll_pitch, g.rate_p_yaw
+        jw0, jw1, jw2 = j0 * w0, j1 * w1, j2 * w2
+        torque = (j0 * (kr * (rate0 - w0)) + (w1 * jw2 - w2 * jw1),
+                  j1 * (kr * (rate1 - w1)) + (w2 * jw0 - w0 * jw2),
+                  j2 * (kry * (rate2 - w2)) + (w0 * jw1 - w1 * jw0))
         # --- mixer: collective = thrust vector projected on the current body z (tilt-compensated)
         thrust = float(max(f @ r[:, 2], 0.0))
         self.last_attitude_setpoint = q_des
-        self.last_rate_setpoint_radps = rate_sp
+        self.last_rate_setpoint_radps = np.array([rate0, rate1, rate2])
         return self.mixer.mix(thrust, torque)

@@ -3,10 +3,10 @@
 Time line. Physics runs at ``timing.physics_hz``; tick ``i`` is the step from ``t_i = i / physics_hz`` to ``t_{i+1}``.
 Each tick, in this order:
 
-1. on a control or camera tick, the intruders' mocap poses and their rotor / wing joints are set to their values
-   at ``t_i`` (they are kinematic and collide with nothing, so nothing physical reads them in between; the joints
-   keep turning at their set rates meanwhile); the ego's airframe drag at its current velocity is applied
-   (``xfrc_applied``);
+1. on a camera tick, the intruders' mocap poses and their rotor / wing joints are set to their values at ``t_i``
+   (they are kinematic, collide with nothing and hang in kinematic trees of their own, so nothing physical reads
+   them in between; the joints keep turning at their set rates meanwhile); the ego's airframe drag at its current
+   velocity is applied (``xfrc_applied``);
 2. ``mj_step1``: kinematics and velocity-stage sensors (the gyro) at ``t_i``;
 3. on a control tick, the controller reads the state at ``t_i`` and sets the motor commands;
 4. on a camera tick, the frame at ``t_i`` is captured (kinematics are those of ``t_i``) with the true states;
@@ -31,9 +31,9 @@ most ``max_accel_mps2 / control_hz``), with that slew as the controller's accele
 command has been flown, ``command=None`` rejoins the mission path through the same limiter: the set-point slews
 towards ``v_nominal + K_pos·(p_nominal − p)`` (the correction capped at ``PATH_CORRECTION_LIMIT_MPS``, the whole
 clipped to the envelope) and the yaw set-point turns towards the nominal yaw at no more than
-``envelope.max_yaw_rate_radps``; so the hand-back never jumps (tests/test_loop_sim.py: back within 0.5 m of the
-path ≈ ``REJOIN_TIME_10M_S`` after a 10 m sideways excursion). A run that never got a command flies exactly the
-scripted path above.
+``envelope.max_yaw_rate_radps``; so the hand-back never jumps. After a 10 m sideways excursion at 8 m/s the ego is
+back within 0.5 m of the path 5.5 s after the hand-back, without overshoot (tests/test_loop_sim.py checks
+``REJOIN_TIME_10M_S`` = 6 s). A run that never got a command flies exactly the scripted path above.
 
 Crash: the ego's one colliding geom (``ego_collision``, a box around the rotor tips) touching the ground or a
 structure (MuJoCo contacts; the intruders collide with nothing), or its centre at or below the ground (z <= 0), is
@@ -57,7 +57,7 @@ from detector.errors import DependencyMissing
 from detector.types import CameraIntrinsics, ImuSample
 from scenarios.schema import Scenario
 from sim.controller import QuadrotorController, wrap_pi
-from sim.models import QUADROTOR
+from sim.models import AIR_DENSITY_KGPM3, QUADROTOR
 from sim.trajectories import heading_quat_wxyz
 from sim.types import (
     CommandEnvelope,
@@ -76,11 +76,25 @@ PATH_POSITION_GAIN_PER_S = 1.0  # scripted flight: velocity correction per metre
 PATH_CORRECTION_LIMIT_MPS = 5.0
 ACCEL_FF_HALF_WINDOW_S = 0.3
 GROUND_Z_M = 0.0  # the ground plane's height (sim/world.py)
-REJOIN_TIME_10M_S = 6.0  # documented bound: back within 0.5 m of the path after a 10 m excursion (tested)
+REJOIN_TIME_10M_S = 6.0  # bound (s): back within 0.5 m of the path after a 10 m excursion (module docstring)
 
 
 def _generator(ss: np.random.SeedSequence) -> np.random.Generator:
     return np.random.Generator(np.random.PCG64(ss))
+
+
+def _trusted_command(velocity_mps: np.ndarray, yaw_rate_radps: float) -> VelocityCommand:
+    """A VelocityCommand from values this module computed (finite (3,) float arrays it does not change again),
+    without the validating copy of ``VelocityCommand.__init__``: set-points are made on every control tick."""
+    cmd = object.__new__(VelocityCommand)
+    object.__setattr__(cmd, "velocity_mps", velocity_mps)
+    object.__setattr__(cmd, "yaw_rate_radps", float(yaw_rate_radps))
+    return cmd
+
+
+# Airframe drag F = -(½ρ·CdA·|v| + k_lin)·v (QuadrotorParams.drag_force_n), evaluated per physics tick inline with the
+# same operation order.
+_DRAG_QUAD_COEF = 0.5 * AIR_DENSITY_KGPM3 * QUADROTOR.drag_area_m2
 
 
 class Simulation:
@@ -123,6 +137,17 @@ class Simulation:
         self._gyro_adr = int(self.model.sensor("imu_gyro").adr[0])
         self._accel_adr = int(self.model.sensor("imu_accel").adr[0])
         self._ego_geom = self.world.ego_collision_geom_id
+        # views into MjData (its arrays are allocated once; mj_resetData keeps them)
+        self._qvel_lin = self.data.qvel[self._vadr:self._vadr + 3]
+        self._qpos_pos = self.data.qpos[self._qadr:self._qadr + 3]
+        self._qpos_quat = self.data.qpos[self._qadr + 3:self._qadr + 7]
+        self._qvel_rot = self.data.qvel[self._vadr + 3:self._vadr + 6]
+        self._xfrc_lin = self.data.xfrc_applied[self._ego, :3]
+        self._xfrc_rot = self.data.xfrc_applied[self._ego, 3:]
+        self._xmat_ego = self.data.xmat[self._ego].reshape(3, 3)
+        self._ctrl = self.data.ctrl
+        self._gyro_view = self.data.sensordata[self._gyro_adr:self._gyro_adr + 3]
+        self._accel_view = self.data.sensordata[self._accel_adr:self._accel_adr + 3]
 
         try:
             from sim.camera import EgoCamera
@@ -159,6 +184,8 @@ class Simulation:
         self._imu = self._imu_class(ego.imu, _generator(streams.imu))
         # advanced on control ticks: gusts and turbulence moments have time constants of 0.1 s and more
         self._wind = Wind(self.scenario.world.wind, 1.0 / self.scenario.timing.control_hz, _generator(streams.wind))
+        self._wind_still = self._wind.still
+        self._air_mps = self._wind.air_velocity_mps  # changes only when the wind steps (control ticks)
         if not fresh_camera:
             self._camera.reset(_generator(streams.camera))
         self._tick = 0
@@ -233,11 +260,11 @@ class Simulation:
         h = ACCEL_FF_HALF_WINDOW_S
         a_ff = (nom.state(t_s + h)[1] - nom.state(max(t_s - h, 0.0))[1]) / (t_s + h - max(t_s - h, 0.0))
         yaw_nom, rate_nom = self.world.nominal.yaw(t_s)
-        corr = PATH_POSITION_GAIN_PER_S * (p_nom - self.data.qpos[self._qadr:self._qadr + 3])
-        n = float(np.linalg.norm(corr))
+        corr = PATH_POSITION_GAIN_PER_S * (p_nom - self._qpos_pos)
+        n = math.sqrt(corr.dot(corr))  # = np.linalg.norm, without its overhead
         if n > PATH_CORRECTION_LIMIT_MPS:
             corr *= PATH_CORRECTION_LIMIT_MPS / n
-        return VelocityCommand(v_nom + corr, rate_nom), yaw_nom, a_ff
+        return _trusted_command(v_nom + corr, rate_nom), yaw_nom, a_ff
 
     def _ego_state(self, t_s: float) -> EgoState:
         d = self.data
@@ -338,30 +365,29 @@ class Simulation:
         m, d, i = self.model, self.data, self._tick
         t_s = i / self.physics_hz
         control_tick = i % self._div_control == 0
-        if control_tick or capture_index is not None:
+        if capture_index is not None:
             self._set_intruders(t_s)
         if control_tick and i > 0:
             self._wind.step()
+            self._air_mps = self._wind.air_velocity_mps
         # drag acts on the velocity relative to the air; turbulence moments are body-frame torques (world here)
-        d.xfrc_applied[self._ego, :3] = QUADROTOR.drag_force_n(d.qvel[self._vadr:self._vadr + 3]
-                                                               - self._wind.air_velocity_mps)
-        if not self._wind.still:
-            d.xfrc_applied[self._ego, 3:] = d.xmat[self._ego].reshape(3, 3) @ self._wind.torque_body_nm
+        rel = self._qvel_lin - self._air_mps
+        self._xfrc_lin[:] = -(_DRAG_QUAD_COEF * math.sqrt(rel.dot(rel)) + QUADROTOR.linear_drag_n_per_mps) * rel
+        if not self._wind_still:
+            self._xfrc_rot[:] = self._xmat_ego @ self._wind.torque_body_nm
         mujoco.mj_step1(m, d)
-        if self._crash is None and (d.ncon or d.qpos[self._qadr + 2] <= GROUND_Z_M):
+        if self._crash is None and (d.ncon or self._qpos_pos[2] <= GROUND_Z_M):
             self._check_crash(t_s)
         if control_tick:
-            qv = d.qvel
             if command is None and not self._commanded:
                 cmd, yaw_sp, a_ff = self._scripted_command(t_s)
                 self._setpoint_mps = cmd.velocity_mps
             else:
                 self._commanded = True
                 cmd, yaw_sp, a_ff = self._commanded_setpoint(command, t_s)
-            thrust = self.controller.update(qv[self._vadr:self._vadr + 3], d.qpos[self._qadr + 3:self._qadr + 7],
-                                            qv[self._vadr + 3:self._vadr + 6], cmd, yaw_setpoint_rad=yaw_sp,
-                                            accel_feedforward_mps2=a_ff)
-            d.ctrl[self._act_ids] = thrust
+            thrust = self.controller.update(self._qvel_lin, self._qpos_quat, self._qvel_rot, cmd,
+                                            yaw_setpoint_rad=yaw_sp, accel_feedforward_mps2=a_ff)
+            self._ctrl[self._act_ids] = thrust
         result = None
         if capture_index is not None:
             ego = self._ego_state(t_s)
@@ -369,8 +395,8 @@ class Simulation:
             result = (frame, ego, self.intruder_states(t_s))
         mujoco.mj_step2(m, d)
         if i % self._div_imu == 0:
-            gyro = d.sensordata[self._gyro_adr:self._gyro_adr + 3].copy()
-            accel = d.sensordata[self._accel_adr:self._accel_adr + 3].copy()
+            gyro = self._gyro_view.copy()
+            accel = self._accel_view.copy()
             self._pending_imu.append(self._imu.sample(t_s, gyro, accel))
         self._tick += 1
         if result is None:

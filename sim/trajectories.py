@@ -16,6 +16,7 @@ exactly at ``t_cpa_s``, so the prescribed time and distance (√(miss² + vert²
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 from typing import Protocol
@@ -75,21 +76,25 @@ class NominalPath:
         dt = np.diff(self._t_s)
         self._p_m = self._start_m + np.vstack([np.zeros(3), np.cumsum(self._v_mps[:-1] * dt[:, None], axis=0)])
         self._yaw_rad = self._start_yaw_rad + np.concatenate([[0.0], np.cumsum(self._yaw_rate_radps[:-1] * dt)])
+        self._t_list = self._t_s.tolist()
+        self._yaw_list = self._yaw_rad.tolist()
+        self._yaw_rate_list = self._yaw_rate_radps.tolist()
 
     def _segment(self, t_s: float) -> int:
-        return max(int(np.searchsorted(self._t_s, t_s, side="right")) - 1, 0)
+        # bisect on a list: np.searchsorted(side="right") on the same floats, without numpy's call overhead
+        return max(bisect.bisect_right(self._t_list, t_s) - 1, 0)
 
     def state(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
         """Nominal position (m) and velocity (m/s) at ``t_s`` (t_s >= 0)."""
         k = self._segment(t_s)
-        tau = max(t_s - self._t_s[k], 0.0)
+        tau = max(t_s - self._t_list[k], 0.0)
         return self._p_m[k] + self._v_mps[k] * tau, self._v_mps[k].copy()
 
     def yaw(self, t_s: float) -> tuple[float, float]:
         """Nominal yaw (rad, unwrapped) and yaw rate (rad/s) at ``t_s``."""
         k = self._segment(t_s)
-        tau = max(t_s - self._t_s[k], 0.0)
-        return float(self._yaw_rad[k] + self._yaw_rate_radps[k] * tau), float(self._yaw_rate_radps[k])
+        tau = max(t_s - self._t_list[k], 0.0)
+        return self._yaw_list[k] + self._yaw_rate_list[k] * tau, self._yaw_rate_list[k]
 
     def course_rad(self, t_s: float) -> float:
         """Direction of the nominal horizontal velocity at ``t_s`` (rad); the nominal yaw when hovering."""

@@ -95,12 +95,22 @@ class CommandEnvelope:
     """The limits within which the ego flies a ``VelocityCommand`` (``Simulation.envelope``): horizontal speed
     (m/s), climb and descent rates (m/s, both positive numbers), yaw rate (rad/s) and the rate at which the
     velocity set-point may change (m/s², the acceleration the controller is asked for). Commands outside are
-    clipped (``clip``), not rejected."""
+    clipped (``clip``), not rejected.
+
+    The defaults are what the simulated 450 mm quadrotor (sim/models.py, sim/controller.py: 35° tilt limit,
+    thrust-to-weight 2.2, ±4 m/s² vertical) flies with margin: at 12 m/s drag takes 3.7 m/s² of the ≈ 6.9 m/s²
+    of horizontal acceleration the tilt limit leaves, so a 4 m/s² turn still fits (≈ 29° of tilt); from hover,
+    12 m/s forward, 4 m/s climb, 3 m/s descent, 12 m/s with 4 m/s climb and a 12 → −12 m/s reversal are each
+    tracked within 0.51 m/s of the slewed set-point and reached to 0.02 m/s; a 90 °/s yaw command turns at
+    90.0 °/s (the rate loop allows 120 °/s). The speed and vertical limits are PX4's multicopter defaults in
+    spirit (horizontal 12 m/s); the descent is kept below the climb because real rotors lose lift in their own
+    downwash, which the model does not simulate.
+    """
 
     max_horizontal_speed_mps: float = 12.0
     max_climb_rate_mps: float = 4.0
     max_descent_rate_mps: float = 3.0
-    max_yaw_rate_radps: float = 1.5707963267948966
+    max_yaw_rate_radps: float = 1.5707963267948966  # 90 °/s
     max_accel_mps2: float = 4.0
 
     def clip(self, command: VelocityCommand) -> VelocityCommand:
