@@ -32,12 +32,12 @@ One :class:`EgoCamera` per simulation owns one :class:`sim.gl.OffscreenRenderer`
 ``capture(render=False)``): ``gray`` is an empty (0, 0) array, ``rgb`` and ``instance_ids`` are None, and the
 ground truth comes from geometry alone (:func:`project_bounding_spheres`): each intruder geom's bounding sphere
 (``geom_rbound``) is projected exactly (the tangent planes through the camera centre give the sphere's image
-extent in u and in v), the box is the pixels whose centres lie in the union of those extents (at least the one
-pixel under the centre of a sub-pixel object), clipped to the image; ``visible_px`` = ``area_px`` = the number of
-pixel centres inside the union of the spheres' projected ellipses (axis-aligned ellipses inscribed in each
-sphere's extent; counted on a grid of at most ``VISIBLE_GRID_PX`` points per object, each point weighted by the
-pixels it stands for). An object is listed when ``visible_px`` > 0, as a rendered one is when its mask has a
-pixel. Occlusion by terrain, structures or other intruders is ignored, and the bounding spheres over-cover thin
+extent in u and in v), the box is the pixels whose centres lie in the union of those extents (for an object
+narrower than a pixel: the pixel nearest its centre), clipped to the image; ``visible_px`` = ``area_px`` = the
+number of pixel centres inside the union of the spheres' projected ellipses (axis-aligned ellipses inscribed in
+each sphere's extent, semi-axes of at least half a pixel; counted on a grid of at most ``VISIBLE_GRID_PX`` points
+per object, each point weighted by the pixels it stands for, so the count of a large object is an estimate to a
+few per cent). An object is listed when ``visible_px`` > 0, as a rendered one is when its mask has a pixel. Occlusion by terrain, structures or other intruders is ignored, and the bounding spheres over-cover thin
 parts (arms, blades, wings count as their bounding discs), so boxes are upper bounds of the rendered ones.
 ``range_m`` and ``center_px`` are as for rendered frames.
 """

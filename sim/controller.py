@@ -146,7 +146,12 @@ class Mixer:
             elif yi < -1e-12:
                 k = min(k, -ti / yi)
         k = max(k, 0.0)
-        return np.array([min(max(ti + k * yi, 0.0), tmax) for ti, yi in zip(t, yaw, strict=True)])
+        out = []
+        for ti, yi in zip(t, yaw, strict=True):  # np.clip(t + k·yaw, 0, tmax)
+            x = ti + k * yi
+            x = 0.0 if 0.0 > x else x
+            out.append(tmax if tmax < x else x)
+        return np.array(out)
 
 
 class QuadrotorController:
@@ -210,15 +215,18 @@ class QuadrotorController:
         i2 = ki * e2 * dt if abs(e2) < win else 0.0
         lim = g.velocity_i_limit_mps2
         vi = self._vel_integral
-        s0 = min(max(float(vi[0]) + i0, -lim), lim)
-        s1 = min(max(float(vi[1]) + i1, -lim), lim)
-        s2 = min(max(float(vi[2]) + i2, -lim), lim)
+        # np.clip(x, lo, hi) = min(max(x, lo), hi), written out as conditionals (same choice on ties)
+        s0, s1, s2 = float(vi[0]) + i0, float(vi[1]) + i1, float(vi[2]) + i2
+        s0 = -lim if -lim > s0 else (lim if lim < s0 else s0)
+        s1 = -lim if -lim > s1 else (lim if lim < s1 else s1)
+        s2 = -lim if -lim > s2 else (lim if lim < s2 else s2)
         kp = g.velocity_p
         a0, a1, a2 = kp * e0 + s0, kp * e1 + s1, kp * e2 + s2
         if accel_feedforward_mps2 is not None:
             ff = accel_feedforward_mps2
             a0, a1, a2 = a0 + float(ff[0]), a1 + float(ff[1]), a2 + float(ff[2])
-        a2 = min(max(a2, -g.max_vertical_accel_mps2), g.max_vertical_accel_mps2)
+        mva = g.max_vertical_accel_mps2
+        a2 = -mva if -mva > a2 else (mva if mva < a2 else a2)
         # thrust_vector_n: m·(a + g ẑ) − drag(v), drag = −(½ρ·CdA·|v| + k_lin)·v
         p = self.params
         c_drag = -(0.5 * AIR_DENSITY_KGPM3 * p.drag_area_m2 * math.sqrt(v.dot(v)) + p.linear_drag_n_per_mps)
@@ -257,9 +265,9 @@ class QuadrotorController:
         rate1 = k2 * float(q_err[2]) * krp + ((float(r[0, 1]) * 0.0 + float(r[1, 1]) * 0.0) + float(r[2, 1]) * yr)
         rate2 = k2 * float(q_err[3]) * ky + ((float(r[0, 2]) * 0.0 + float(r[1, 2]) * 0.0) + float(r[2, 2]) * yr)
         lim_rp, lim_y = math.radians(g.max_rate_roll_pitch_dps), math.radians(g.max_rate_yaw_dps)
-        rate0 = min(max(rate0, -lim_rp), lim_rp)
-        rate1 = min(max(rate1, -lim_rp), lim_rp)
-        rate2 = min(max(rate2, -lim_y), lim_y)
+        rate0 = -lim_rp if -lim_rp > rate0 else (lim_rp if lim_rp < rate0 else rate0)
+        rate1 = -lim_rp if -lim_rp > rate1 else (lim_rp if lim_rp < rate1 else rate1)
+        rate2 = -lim_y if -lim_y > rate2 else (lim_y if lim_y < rate2 else rate2)
         # --- rate loop: τ = J·K_rate·(ω* − ω) + ω × Jω
         w = body_rates_radps
         w0, w1, w2 = float(w[0]), float(w[1]), float(w[2])

@@ -92,6 +92,9 @@ def _trusted_command(velocity_mps: np.ndarray, yaw_rate_radps: float) -> Velocit
     return cmd
 
 
+_ZERO3 = np.zeros(3)
+_ZERO3.setflags(write=False)
+
 # Airframe drag F = -(½ρ·CdA·|v| + k_lin)·v (QuadrotorParams.drag_force_n), evaluated per physics tick inline with the
 # same operation order.
 _DRAG_QUAD_COEF = 0.5 * AIR_DENSITY_KGPM3 * QUADROTOR.drag_area_m2
@@ -258,7 +261,11 @@ class Simulation:
         # accelerate a little before it and lags the path less.
         nom = self.world.nominal
         h = ACCEL_FF_HALF_WINDOW_S
-        a_ff = (nom.state(t_s + h)[1] - nom.state(max(t_s - h, 0.0))[1]) / (t_s + h - max(t_s - h, 0.0))
+        t_lo = max(t_s - h, 0.0)
+        if nom.segment_index(t_s + h) == nom.segment_index(t_lo):
+            a_ff = _ZERO3  # one set-point over the window: v − v = 0 exactly, so the same bits as the difference
+        else:
+            a_ff = (nom.state(t_s + h)[1] - nom.state(t_lo)[1]) / (t_s + h - t_lo)
         yaw_nom, rate_nom = self.world.nominal.yaw(t_s)
         corr = PATH_POSITION_GAIN_PER_S * (p_nom - self._qpos_pos)
         n = math.sqrt(corr.dot(corr))  # = np.linalg.norm, without its overhead
@@ -432,8 +439,24 @@ class Simulation:
         k = self._frame_index + 1
         last_tick = k * self._div_camera
         step = None
+        div_control, div_imu = self._div_control, self._div_imu
+        m, d = self.model, self.data
         while self._tick <= last_tick:
-            out = self._run_tick(command, k if self._tick == last_tick else None)
+            i = self._tick
+            if i % div_control and i % div_imu and i != last_tick:
+                # a physics-only tick (no control, IMU or camera work): _run_tick's steps 1, 2 and 5, inlined
+                rel = self._qvel_lin - self._air_mps
+                self._xfrc_lin[:] = -(_DRAG_QUAD_COEF * math.sqrt(rel.dot(rel))
+                                      + QUADROTOR.linear_drag_n_per_mps) * rel
+                if not self._wind_still:
+                    self._xfrc_rot[:] = self._xmat_ego @ self._wind.torque_body_nm
+                mujoco.mj_step1(m, d)
+                if self._crash is None and (d.ncon or self._qpos_pos[2] <= GROUND_Z_M):
+                    self._check_crash(i / self.physics_hz)
+                mujoco.mj_step2(m, d)
+                self._tick = i + 1
+                continue
+            out = self._run_tick(command, k if i == last_tick else None)
             if out is not None:
                 step = out
         assert step is not None

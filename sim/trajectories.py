@@ -84,6 +84,10 @@ class NominalPath:
         # bisect on a list: np.searchsorted(side="right") on the same floats, without numpy's call overhead
         return max(bisect.bisect_right(self._t_list, t_s) - 1, 0)
 
+    def segment_index(self, t_s: float) -> int:
+        """Index of the set-point segment in force at ``t_s`` (0 = the first, or the leading hover)."""
+        return self._segment(t_s)
+
     def state(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
         """Nominal position (m) and velocity (m/s) at ``t_s`` (t_s >= 0)."""
         k = self._segment(t_s)
