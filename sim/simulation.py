@@ -151,6 +151,7 @@ class Simulation:
         self._ctrl = self.data.ctrl
         self._gyro_view = self.data.sensordata[self._gyro_adr:self._gyro_adr + 3]
         self._accel_view = self.data.sensordata[self._accel_adr:self._accel_adr + 3]
+        self._rel_buf = np.empty(3)  # the ego's velocity relative to the air, per tick
 
         try:
             from sim.camera import EgoCamera
@@ -378,10 +379,11 @@ class Simulation:
             self._wind.step()
             self._air_mps = self._wind.air_velocity_mps
         # drag acts on the velocity relative to the air; turbulence moments are body-frame torques (world here)
-        rel = self._qvel_lin - self._air_mps
-        self._xfrc_lin[:] = -(_DRAG_QUAD_COEF * math.sqrt(rel.dot(rel)) + QUADROTOR.linear_drag_n_per_mps) * rel
+        rel = np.subtract(self._qvel_lin, self._air_mps, out=self._rel_buf)
+        np.multiply(rel, -(_DRAG_QUAD_COEF * math.sqrt(rel.dot(rel)) + QUADROTOR.linear_drag_n_per_mps),
+                    out=self._xfrc_lin)
         if not self._wind_still:
-            self._xfrc_rot[:] = self._xmat_ego @ self._wind.torque_body_nm
+            np.matmul(self._xmat_ego, self._wind.torque_body_nm, out=self._xfrc_rot)
         mujoco.mj_step1(m, d)
         if self._crash is None and (d.ncon or self._qpos_pos[2] <= GROUND_Z_M):
             self._check_crash(t_s)
@@ -445,11 +447,11 @@ class Simulation:
             i = self._tick
             if i % div_control and i % div_imu and i != last_tick:
                 # a physics-only tick (no control, IMU or camera work): _run_tick's steps 1, 2 and 5, inlined
-                rel = self._qvel_lin - self._air_mps
-                self._xfrc_lin[:] = -(_DRAG_QUAD_COEF * math.sqrt(rel.dot(rel))
-                                      + QUADROTOR.linear_drag_n_per_mps) * rel
+                rel = np.subtract(self._qvel_lin, self._air_mps, out=self._rel_buf)
+                np.multiply(rel, -(_DRAG_QUAD_COEF * math.sqrt(rel.dot(rel)) + QUADROTOR.linear_drag_n_per_mps),
+                            out=self._xfrc_lin)
                 if not self._wind_still:
-                    self._xfrc_rot[:] = self._xmat_ego @ self._wind.torque_body_nm
+                    np.matmul(self._xmat_ego, self._wind.torque_body_nm, out=self._xfrc_rot)
                 mujoco.mj_step1(m, d)
                 if self._crash is None and (d.ncon or self._qpos_pos[2] <= GROUND_Z_M):
                     self._check_crash(i / self.physics_hz)
