@@ -91,47 +91,73 @@ def project_bounding_spheres(
     reaches the near plane ``znear_m`` covers the whole image.
     """
     w, h = intrinsics.width_px, intrinsics.height_px
-    c = np.asarray(centres_cam_m, float).reshape(-1, 3)
-    r = np.asarray(radii_m, float).reshape(-1)
-    front = c[:, 2] + r > znear_m
-    if not np.any(front):
+    c = np.ascontiguousarray(centres_cam_m, dtype=np.float64).reshape(-1, 3)
+    r = np.ascontiguousarray(radii_m, dtype=np.float64).reshape(-1)
+    found, x0, y0, x1, y1, visible = _project_spheres(c, r, intrinsics.fx_px, intrinsics.fy_px, intrinsics.cx_px,
+                                                      intrinsics.cy_px, w, h, znear_m, VISIBLE_GRID_PX)
+    if not found:
         return None
-    c, r = c[front], r[front]
-    if np.any(c[:, 2] - r <= znear_m):
-        return Box(0, 0, w - 1, h - 1, w * h), w * h
-    # Tangent planes through the camera's y (x) axis: the sphere spans atan2(x, z) ± asin(r / |(x, z)|).
-    dxz = np.sqrt(c[:, 0] ** 2 + c[:, 2] ** 2)
-    dyz = np.sqrt(c[:, 1] ** 2 + c[:, 2] ** 2)
-    ax, bx = np.arctan2(c[:, 0], c[:, 2]), np.arcsin(np.minimum(r / dxz, 1.0))
-    ay, by = np.arctan2(c[:, 1], c[:, 2]), np.arcsin(np.minimum(r / dyz, 1.0))
-    u0 = intrinsics.cx_px + intrinsics.fx_px * np.tan(ax - bx)
-    u1 = intrinsics.cx_px + intrinsics.fx_px * np.tan(ax + bx)
-    v0 = intrinsics.cy_px + intrinsics.fy_px * np.tan(ay - by)
-    v1 = intrinsics.cy_px + intrinsics.fy_px * np.tan(ay + by)
-    x0, x1 = math.ceil(float(u0.min())), math.floor(float(u1.max()))
-    y0, y1 = math.ceil(float(v0.min())), math.floor(float(v1.max()))
-    cu, cv = 0.5 * (u0 + u1), 0.5 * (v0 + v1)  # ellipse centres and semi-axes
-    su, sv = 0.5 * (u1 - u0), 0.5 * (v1 - v0)
-    if x1 < x0 or y1 < y0:  # narrower than a pixel: the pixel under the centre, if the object covers it
-        k = int(np.argmax(r / c[:, 2]))
-        xc, yc = int(round(float(cu[k]))), int(round(float(cv[k])))
+    return Box(int(x0), int(y0), int(x1), int(y1), int(visible)), int(visible)
+
+
+@numba.njit(cache=True, nogil=True)
+def _project_spheres(c, r, fx, fy, cx, cy, w, h, znear, grid_max):  # pragma: no cover - numba
+    """Kernel of project_bounding_spheres: (found, x0, y0, x1, y1, visible_px)."""
+    n = c.shape[0]
+    u0 = np.empty(n)
+    u1 = np.empty(n)
+    v0 = np.empty(n)
+    v1 = np.empty(n)
+    m = 0
+    for k in range(n):
+        if c[k, 2] + r[k] <= znear:
+            continue  # wholly behind the near plane
+        if c[k, 2] - r[k] <= znear:
+            return True, 0, 0, w - 1, h - 1, w * h  # crosses the near plane: its projection is unbounded
+        # tangent planes through the camera's y (x) axis: the sphere spans atan2(x, z) ± asin(r / |(x, z)|)
+        ax = math.atan2(c[k, 0], c[k, 2])
+        bx = math.asin(min(r[k] / math.sqrt(c[k, 0] ** 2 + c[k, 2] ** 2), 1.0))
+        ay = math.atan2(c[k, 1], c[k, 2])
+        by = math.asin(min(r[k] / math.sqrt(c[k, 1] ** 2 + c[k, 2] ** 2), 1.0))
+        u0[m] = cx + fx * math.tan(ax - bx)
+        u1[m] = cx + fx * math.tan(ax + bx)
+        v0[m] = cy + fy * math.tan(ay - by)
+        v1[m] = cy + fy * math.tan(ay + by)
+        m += 1
+    if m == 0:
+        return False, 0, 0, 0, 0, 0
+    x0 = math.ceil(u0[:m].min())
+    x1 = math.floor(u1[:m].max())
+    y0 = math.ceil(v0[:m].min())
+    y1 = math.floor(v1[:m].max())
+    if x1 < x0 or y1 < y0:  # narrower than a pixel: the pixel nearest the centre of its largest sphere
+        best, kb = -1.0, 0
+        for k in range(m):
+            size = (u1[k] - u0[k]) + (v1[k] - v0[k])
+            if size > best:
+                best, kb = size, k
+        xc = math.floor(0.5 * (u0[kb] + u1[kb]) + 0.5)
+        yc = math.floor(0.5 * (v0[kb] + v1[kb]) + 0.5)
         x0, x1, y0, y1 = min(x0, xc), max(x1, xc), min(y0, yc), max(y1, yc)
     x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1, w - 1), min(y1, h - 1)
     if x1 < x0 or y1 < y0:
-        return None
+        return False, 0, 0, 0, 0, 0
     nx, ny = x1 - x0 + 1, y1 - y0 + 1
-    step = max(int(math.ceil(math.sqrt(nx * ny / VISIBLE_GRID_PX))), 1)
-    xs = np.arange(x0, x1 + 1, step, dtype=float)
-    ys = np.arange(y0, y1 + 1, step, dtype=float)
-    # semi-axes of at least half a pixel: sub-pixel parts still cover the pixel centre they sit on
-    du = (xs[None, :] - cu[:, None]) / np.maximum(su, 0.5)[:, None]  # (n, nx)
-    dv = (ys[None, :] - cv[:, None]) / np.maximum(sv, 0.5)[:, None]  # (n, ny)
-    inside = ((dv * dv)[:, :, None] + (du * du)[:, None, :] <= 1.0).any(axis=0)  # (ny, nx)
-    count = int(np.count_nonzero(inside))
+    step = max(int(math.ceil(math.sqrt(nx * ny / grid_max))), 1)
+    count = 0
+    for y in range(y0, y1 + 1, step):
+        for x in range(x0, x1 + 1, step):
+            for k in range(m):
+                # ellipse inscribed in the sphere's extent, semi-axes of at least half a pixel (sub-pixel parts
+                # still cover the pixel centre they sit on)
+                du = (x - 0.5 * (u0[k] + u1[k])) / max(0.5 * (u1[k] - u0[k]), 0.5)
+                dv = (y - 0.5 * (v0[k] + v1[k])) / max(0.5 * (v1[k] - v0[k]), 0.5)
+                if du * du + dv * dv <= 1.0:
+                    count += 1
+                    break
     if count == 0:
-        return None
-    visible = min(count * step * step, nx * ny)
-    return Box(x0, y0, x1, y1, visible), visible
+        return False, 0, 0, 0, 0, 0
+    return True, x0, y0, x1, y1, min(count * step * step, nx * ny)
 
 
 def intrinsics_from_fovy(width_px: int, height_px: int, fovy_deg: float) -> CameraIntrinsics:
