@@ -22,6 +22,7 @@ inputs give the same ``RunMetrics`` (no wall-clock figures in them; timing is re
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import importlib.metadata
 import json
@@ -34,6 +35,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from detector.base import make_detector
 from detector.egomotion import EgoMotionEstimator
@@ -128,9 +130,10 @@ def scenario_hash(scenario: Scenario) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
+@functools.cache
 def code_version() -> tuple[str, str]:
-    """(package version, git revision) of the running code; the revision is "unknown" outside a git checkout and
-    ends in "+dirty" when the checkout has uncommitted changes to tracked files."""
+    """(package version, git revision) of the running code, read once per process; the revision is "unknown"
+    outside a git checkout and ends in "+dirty" when the checkout has uncommitted changes to tracked files."""
     try:
         version = importlib.metadata.version("uavtb")
     except importlib.metadata.PackageNotFoundError:
@@ -146,14 +149,6 @@ def code_version() -> tuple[str, str]:
     except (OSError, subprocess.SubprocessError):
         rev = "unknown"
     return version, rev
-
-
-def _small_rotation_quat(rotvec_rad: np.ndarray) -> np.ndarray:
-    angle = float(np.linalg.norm(rotvec_rad))
-    if angle < 1e-15:
-        return np.array([1.0, 0.0, 0.0, 0.0])
-    axis = rotvec_rad / angle
-    return np.concatenate([[math.cos(angle / 2)], math.sin(angle / 2) * axis])
 
 
 class LoopRunner:
@@ -306,7 +301,7 @@ class LoopRunner:
         self._detector_s += time.perf_counter() - t0
         noise = self.config.attitude_noise
         rotvec = self._attitude_bias_rad + self._rng.normal(0.0, math.radians(noise.sigma_deg), 3)
-        quat = quat_mul(step.ego.quat_wxyz, _small_rotation_quat(rotvec))  # body-frame error
+        quat = quat_mul(step.ego.quat_wxyz, Rotation.from_rotvec(rotvec).as_quat(scalar_first=True))  # body frame
         estimate = EgoEstimate(t_s, step.ego.position_m, step.ego.velocity_mps, quat / np.linalg.norm(quat))
         tracks = self._tracker.update(t_s, detections.boxes, estimate.quat_wxyz)
         return LoopFrame(step=step, motion=motion, detections=detections, tracks=tracks, ego_estimate=estimate,
