@@ -35,7 +35,7 @@ CLOUDY_LIBRARY = {"crossing_uav_clouds", "bird_crossing_clouds", "yaw_sweep_cros
                   "accel_pitch_head_on_clouds", "cc_crossing_uav_clouds"}  # fmt: skip
 #: Collision courses for the closed loop (README "Closed loop"): unequipped, each ends in an NMAC or a collision.
 COLLISION_COURSE_LIBRARY = {"cc_head_on_uav", "cc_crossing_uav", "cc_converging_uav", "cc_crow_converging",
-                            "cc_gull_head_on", "cc_yaw_crossing", "cc_two_intruders"}  # fmt: skip
+                            "cc_goose_head_on", "cc_yaw_crossing", "cc_two_intruders"}  # fmt: skip
 EXPECTED_LIBRARY = STARTER_LIBRARY | CLOUDY_LIBRARY | COLLISION_COURSE_LIBRARY
 
 

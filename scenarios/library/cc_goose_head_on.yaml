@@ -1,8 +1,8 @@
-# Collision course (README "Closed loop"): A herring gull head-on on a collision course, 8 m/s against the ego's 4 m/s, passing 1 m aside and 0.5 m below at t = 7 s.
+# Collision course (README "Closed loop"): A goose head-on on a collision course, 8 m/s against the ego's 4 m/s, passing 1 m aside and 3 m above at t = 7 s.
 # Flown unequipped (uavtb run --policy none) it ends in an NMAC or a collision; the equipped ego must avoid it.
 schema_version: 1
-name: cc_gull_head_on
-description: A herring gull head-on on a collision course, 8 m/s against the ego's 4 m/s, passing 1 m aside and 0.5 m below at t = 7 s.
+name: cc_goose_head_on
+description: A goose head-on on a collision course, 8 m/s against the ego's 4 m/s, passing 1 m aside and 3 m above at t = 7 s.
 duration_s: 10.0
 seed: 25
 ego:
@@ -12,11 +12,11 @@ ego:
     - {t_s: 0.0, velocity_mps: [4.0, 0.0, 0.0]}
 intruders:
   - kind: bird
-    name: gull
-    species: gull
+    name: goose
+    species: goose
     trajectory:
       type: encounter
-      encounter: {kind: head_on, speed_mps: 8.0, t_cpa_s: 7.0, miss_distance_m: 1.0, vertical_offset_m: -0.5}
+      encounter: {kind: head_on, speed_mps: 8.0, t_cpa_s: 7.0, miss_distance_m: 1.0, vertical_offset_m: 3.0}
 world:
   clouds: false
   # light turbulence (README "Scenarios"): the attitude jitter of a real small quadrotor, 2-3 deg/s RMS
