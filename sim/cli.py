@@ -120,8 +120,16 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 # ------------------------------------------------------------------------------------------------ parser
+class _OneLineErrorParser(argparse.ArgumentParser):
+    """argparse with a bad argument reported as one line (``uavtb run: error: argument --policy: ...; see
+    uavtb run --help``) and exit code 2, instead of the usage block and the error."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {' '.join(message.split())}; see {self.prog} --help\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _OneLineErrorParser(
         prog="uavtb",
         description="Testbed for vision-based UAV collision avoidance (MuJoCo world, camera, IMU, detectors).",
     )

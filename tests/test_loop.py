@@ -143,7 +143,7 @@ def test_run_command_refuses_bad_input_with_exit_code_2(tmp_path, capsys, argv, 
         main(["run", "cc_crossing_uav", "--out", str(tmp_path), *argv])
     assert exc.value.code == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert message in err[-1] and "Traceback" not in "\n".join(err)
+    assert len(err) == 1 and message in err[0] and err[0].startswith("uavtb run: error:"), err
 
 
 @pytest.mark.slow
