@@ -93,8 +93,9 @@ def fly_and_report(scenario, out: Path, *, detector: str, policy: str, seed: int
     Returns {label: RunResult}, labels "equipped" (or the policy's name when it is ``none``) and "unequipped"."""
     from detector.progress import progress_bar
     from sim.loop.daa import VOLUME_PROFILES
+    from sim.loop.policies import make_policy
     from sim.loop.report import AnnotatedVideoWriter, plot_paths, plot_separation, plot_timeline, side_by_side
-    from sim.loop.runner import LoopConfig, run_scenario
+    from sim.loop.runner import LoopConfig, LoopRunner
 
     out.mkdir(parents=True, exist_ok=True)
     plans = [("equipped" if policy != "none" else "unequipped", policy, out)]
@@ -102,27 +103,27 @@ def fly_and_report(scenario, out: Path, *, detector: str, policy: str, seed: int
         plans.append(("unequipped", "none", out / "unequipped"))
     results = {}
     videos = {}
-    for label, policy_name, run_dir in plans:
-        run_dir.mkdir(parents=True, exist_ok=True)
-        config = LoopConfig(detector=detector, policy=policy_name, latency_frames=latency_frames)
-        with contextlib.ExitStack() as stack:
-            callbacks = ()
-            if video:
-                videos[label] = run_dir / f"{scenario.name}.mp4"
-                callbacks = (stack.enter_context(AnnotatedVideoWriter(
-                    videos[label], scenario.ego.camera.rate_hz, title=f"{label}: {detector} / {policy_name}")),)
-            bar = stack.enter_context(progress_bar(_n_frames(scenario, seconds), f"{scenario.name} {label}",
-                                                   enabled=progress))
-            result = run_scenario(scenario, config, seed=seed, seconds=seconds, frame_callbacks=callbacks,
-                                  progress=lambda done, bar=bar: bar.update(done - bar.n))
-        (run_dir / "metrics.json").write_text(json.dumps(result.metrics.to_json(), indent=2, sort_keys=True) + "\n")
-        results[label] = result
+    config = LoopConfig(detector=detector, policy=policy, latency_frames=latency_frames)
+    with LoopRunner(scenario, config, seconds=seconds, seed=seed) as runner:  # one world for both runs
+        for label, policy_name, run_dir in plans:
+            run_dir.mkdir(parents=True, exist_ok=True)
+            with contextlib.ExitStack() as stack:
+                runner.frame_callbacks = ()
+                if video:
+                    videos[label] = run_dir / f"{scenario.name}.mp4"
+                    runner.frame_callbacks = (stack.enter_context(AnnotatedVideoWriter(
+                        videos[label], scenario.ego.camera.rate_hz, title=f"{label}: {detector} / {policy_name}")),)
+                bar = stack.enter_context(progress_bar(runner.n_frames, f"{scenario.name} {label}", enabled=progress))
+                result = runner.run(make_policy(policy_name), progress=lambda done, bar=bar: bar.update(done - bar.n))
+            (run_dir / "metrics.json").write_text(json.dumps(result.metrics.to_json(), indent=2, sort_keys=True)
+                                                  + "\n")
+            results[label] = result
     traces = {label: r.trace for label, r in results.items()}
-    bands = [(p.name, p.horizontal_m, p.vertical_m) for key, p in VOLUME_PROFILES.items()
-             if key in ("nmac", "well_clear")]
+    daa = next(iter(results.values())).metrics.config
+    bands = [(VOLUME_PROFILES[name].name, VOLUME_PROFILES[name].horizontal_m, VOLUME_PROFILES[name].vertical_m)
+             for name in (daa.nmac_profile, daa.well_clear_profile)]
     plot_separation(traces, bands, out / "separation.png")
-    first_label = plans[0][0]
-    plot_timeline(results[first_label].trace, out / "timeline.png")
+    plot_timeline(results[plans[0][0]].trace, out / "timeline.png")
     plot_paths(traces, out / "paths.png")
     if video and len(videos) == 2:
         side_by_side(videos["unequipped"], videos["equipped"], out / f"{scenario.name}_side_by_side.mp4")
@@ -163,8 +164,3 @@ def summary_rows(results: dict) -> list[dict[str, object]]:
                 alert_range_m=None if i.first_alert is None else i.first_alert.range_m,
             ))  # fmt: skip
     return rows
-
-
-def _n_frames(scenario, seconds: float | None) -> int:
-    duration = scenario.duration_s if seconds is None else seconds
-    return int(duration * scenario.ego.camera.rate_hz + 1e-9) + 1

@@ -157,7 +157,8 @@ class LoopRunner:
     Stepwise use (the Gymnasium env): ``obs = reset(seed)``; then, while not ``done``,
     ``obs = step(command, alert)`` with the decision for the current frame; ``metrics()`` at the end. Or
     ``run(policy)`` for a whole run. ``frame_callbacks`` get every completed ``LoopFrame`` with its images (the
-    annotated video). The simulator, detector, estimator and tracker are built once and reused by ``reset``.
+    annotated video; the attribute may be replaced between runs). The simulator, detector, estimator and tracker
+    are built once and reused by ``reset``.
     """
 
     def __init__(self, scenario: Scenario, config: LoopConfig | None = None, *, seconds: float | None = None,
