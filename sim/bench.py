@@ -6,7 +6,7 @@ Measured here (medians of several timed runs, each after a warm-up):
   reference: the scenario's physics rate (real time).
 * ``render_fps`` at 320×240, 640×480 and 1280×720: one detector-camera frame with the default camera settings
   (shadows and multisampling off, the camera model applied), through ``sim.render_bench.benchmark_render``; reference: the
-  60 frames/s target (twice the 30 Hz camera rate).  Wall-clock (``render_fps``, llvmpipe on every core) and on one core
+  60 frames/s target (twice the 30 Hz camera rate). Wall-clock (``render_fps``, llvmpipe on every core) and on one core
   (``render_fps_one_core``: llvmpipe rasterising in the calling thread, frames per CPU-second); and the cost of
   edge anti-aliasing: one-core 640×480 with and without it, their runs interleaved in one process
   (``edge_aa_cost_one_core``), so that the machine's changing speed hits both alike.
