@@ -472,29 +472,16 @@ def _inverse_small(a):
 
 
 @njit(cache=True, nogil=True)
-def _matmul(a, b):
-    """a @ b for small matrices: a (n, k), b (k, m), summed over k in index order."""
-    n, kk, m = a.shape[0], a.shape[1], b.shape[1]
+def _matmul(a, b, b_transposed=False):
+    """a @ b (or a @ b.T) for small matrices: a (n, k), b (k, m) (or (m, k)), summed over k in index order."""
+    n, kk = a.shape[0], a.shape[1]
+    m = b.shape[0] if b_transposed else b.shape[1]
     out = np.zeros((n, m))
     for i in range(n):
         for j in range(m):
             acc = 0.0
             for k in range(kk):
-                acc += a[i, k] * b[k, j]
-            out[i, j] = acc
-    return out
-
-
-@njit(cache=True, nogil=True)
-def _matmul_t(a, b):
-    """a @ b.T for small matrices: a (n, k), b (m, k), summed over k in index order."""
-    n, kk, m = a.shape[0], a.shape[1], b.shape[0]
-    out = np.zeros((n, m))
-    for i in range(n):
-        for j in range(m):
-            acc = 0.0
-            for k in range(kk):
-                acc += a[i, k] * b[j, k]
+                acc += a[i, k] * (b[j, k] if b_transposed else b[k, j])
             out[i, j] = acc
     return out
 
@@ -505,7 +492,7 @@ def _ekf_update(x, p, h, y, r):
     y (m,) the innovation z - h(x), r (m, m). K = P Hᵀ S⁻¹ with S = H P Hᵀ + R; x += K y;
     P = (I - K H) P (I - K H)ᵀ + K R Kᵀ."""
     n, m = x.shape[0], y.shape[0]
-    pht = _matmul_t(p, h)
+    pht = _matmul(p, h, True)
     s = r + _matmul(h, pht)
     gain = _matmul(pht, _inverse_small(s))
     for i in range(n):
@@ -514,8 +501,8 @@ def _ekf_update(x, p, h, y, r):
             acc += gain[i, j] * y[j]
         x[i] += acc
     ikh = np.eye(n) - _matmul(gain, h)
-    joseph = _matmul_t(_matmul(ikh, p), ikh)  # (I - K H) P (I - K H)ᵀ
-    noise = _matmul_t(_matmul(gain, r), gain)  # K R Kᵀ
+    joseph = _matmul(_matmul(ikh, p), ikh, True)  # (I - K H) P (I - K H)ᵀ
+    noise = _matmul(_matmul(gain, r), gain, True)  # K R Kᵀ
     for i in range(n):
         for j in range(n):
             p[i, j] = joseph[i, j] + noise[i, j]
@@ -524,7 +511,7 @@ def _ekf_update(x, p, h, y, r):
 @njit(cache=True, nogil=True)
 def _predict_cov(p, f, q_diag):
     """P = F P Fᵀ + diag(q) in place: p, f (n, n), q_diag (n,)."""
-    fpf = _matmul_t(_matmul(f, p), f)
+    fpf = _matmul(_matmul(f, p), f, True)
     for i in range(p.shape[0]):
         for j in range(p.shape[1]):
             p[i, j] = fpf[i, j] + (q_diag[i] if i == j else 0.0)

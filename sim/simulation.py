@@ -369,6 +369,18 @@ class Simulation:
         if what is not None:
             self._crash = Crash(t_s, what)
 
+    def _loads_and_step1(self, t_s: float) -> None:
+        """The ego's airframe drag and turbulence moment into ``xfrc_applied``, ``mj_step1``, the crash check."""
+        # drag acts on the velocity relative to the air; turbulence moments are body-frame torques (world here)
+        rel = np.subtract(self._qvel_lin, self._air_mps, out=self._rel_buf)
+        np.multiply(rel, -(_DRAG_QUAD_COEF * math.sqrt(rel.dot(rel)) + QUADROTOR.linear_drag_n_per_mps),
+                    out=self._xfrc_lin)
+        if not self._wind_still:
+            np.matmul(self._xmat_ego, self._wind.torque_body_nm, out=self._xfrc_rot)
+        mujoco.mj_step1(self.model, self.data)
+        if self._crash is None and (self.data.ncon or self._qpos_pos[2] <= GROUND_Z_M):
+            self._check_crash(t_s)
+
     def _run_tick(self, command: VelocityCommand | None, capture_index: int | None) -> SimStep | None:
         m, d, i = self.model, self.data, self._tick
         t_s = i / self.physics_hz
@@ -378,15 +390,7 @@ class Simulation:
         if control_tick and i > 0:
             self._wind.step()
             self._air_mps = self._wind.air_velocity_mps
-        # drag acts on the velocity relative to the air; turbulence moments are body-frame torques (world here)
-        rel = np.subtract(self._qvel_lin, self._air_mps, out=self._rel_buf)
-        np.multiply(rel, -(_DRAG_QUAD_COEF * math.sqrt(rel.dot(rel)) + QUADROTOR.linear_drag_n_per_mps),
-                    out=self._xfrc_lin)
-        if not self._wind_still:
-            np.matmul(self._xmat_ego, self._wind.torque_body_nm, out=self._xfrc_rot)
-        mujoco.mj_step1(m, d)
-        if self._crash is None and (d.ncon or self._qpos_pos[2] <= GROUND_Z_M):
-            self._check_crash(t_s)
+        self._loads_and_step1(t_s)
         if control_tick:
             if command is None and not self._commanded:
                 cmd, yaw_sp, a_ff = self._scripted_command(t_s)
@@ -446,15 +450,8 @@ class Simulation:
         while self._tick <= last_tick:
             i = self._tick
             if i % div_control and i % div_imu and i != last_tick:
-                # a physics-only tick (no control, IMU or camera work): _run_tick's steps 1, 2 and 5, inlined
-                rel = np.subtract(self._qvel_lin, self._air_mps, out=self._rel_buf)
-                np.multiply(rel, -(_DRAG_QUAD_COEF * math.sqrt(rel.dot(rel)) + QUADROTOR.linear_drag_n_per_mps),
-                            out=self._xfrc_lin)
-                if not self._wind_still:
-                    np.matmul(self._xmat_ego, self._wind.torque_body_nm, out=self._xfrc_rot)
-                mujoco.mj_step1(m, d)
-                if self._crash is None and (d.ncon or self._qpos_pos[2] <= GROUND_Z_M):
-                    self._check_crash(i / self.physics_hz)
+                # a physics-only tick (no control, IMU or camera work): _run_tick's steps 1, 2 and 5
+                self._loads_and_step1(i / self.physics_hz)
                 mujoco.mj_step2(m, d)
                 self._tick = i + 1
                 continue

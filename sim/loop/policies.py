@@ -176,7 +176,21 @@ class NonePolicy:
         return None
 
 
-class BaselinePolicy:
+class _EscapingPolicy:
+    """What ``baseline`` and ``oracle`` share: a config with an ``escape`` entry, the escape manoeuvre and the
+    alert of the last decision."""
+
+    def __init__(self, config):
+        self.config = config
+        self._escape = EscapeManoeuvre(config.escape)
+        self.alert: Alert | None = None
+
+    def reset(self) -> None:
+        self._escape.reset()
+        self.alert = None
+
+
+class BaselinePolicy(_EscapingPolicy):
     """``baseline``: alerts on confirmed tracks that pass ``BaselineConfig``'s threat test and flies the escape
     manoeuvre away from the most urgent one (smallest τ)."""
 
@@ -184,13 +198,7 @@ class BaselinePolicy:
     privileged = False
 
     def __init__(self, config: BaselineConfig | None = None):
-        self.config = config or BaselineConfig()
-        self._escape = EscapeManoeuvre(self.config.escape)
-        self.alert: Alert | None = None
-
-    def reset(self) -> None:
-        self._escape.reset()
-        self.alert = None
+        super().__init__(config or BaselineConfig())
 
     def predicted_miss_m(self, track: Track) -> float:
         """The range-free miss estimate λ̇·τ·size/θ of ``BaselineConfig`` (m)."""
@@ -213,7 +221,7 @@ class BaselinePolicy:
         return self._escape.command(observation, None)
 
 
-class OraclePolicy:
+class OraclePolicy(_EscapingPolicy):
     """``oracle`` (privileged, an upper bound): the escape manoeuvre on the true intruder states, with
     ``OracleConfig``'s threat test; the most urgent threat is the earliest closest approach."""
 
@@ -221,13 +229,7 @@ class OraclePolicy:
     privileged = True
 
     def __init__(self, config: OracleConfig | None = None):
-        self.config = config or OracleConfig()
-        self._escape = EscapeManoeuvre(self.config.escape)
-        self.alert: Alert | None = None
-
-    def reset(self) -> None:
-        self._escape.reset()
-        self.alert = None
+        super().__init__(config or OracleConfig())
 
     def act(self, observation: PolicyObservation) -> VelocityCommand | None:
         if observation.truth is None or observation.true_ego is None:

@@ -524,6 +524,16 @@ def _plain_log_ticks(axis, linthresh: float | None = None) -> None:
     axis.set_minor_formatter(LogFormatter(labelOnlyBase=False, minor_thresholds=(2, 0.4), **kw))
 
 
+def _label_axes(ax, xlabel: str, ylabel: str, title: str, *, legend: bool = True) -> None:
+    """Axis labels, title, a light grid and (``legend``) a legend when something is labelled."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(True, which="both", alpha=0.3)
+    if legend and ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=8, loc="best")
+
+
 def _intruder_label(s: SeparationSeries) -> str:
     return f"{s.kind.value} #{s.object_id}"
 
@@ -590,12 +600,8 @@ def plot_separation(traces: Mapping[str, Sequence[LoopFrame]], bands: Sequence[t
         ax_hv.set_xlim(right=max([100.0] + [2.0 * b[1] for b in bands]))
         ax_hv.set_ylim(top=max([30.0] + [2.0 * b[2] for b in bands]))
     ax_t.set_ylim(bottom=max(0.1, 0.5 * low))
-    ax_t.set_xlabel("time (s)")
-    ax_t.set_ylabel("3-D separation, centre to centre (m)")
-    ax_t.set_title("Separation from the ego (closest approach: dot)")
-    ax_t.grid(True, which="both", alpha=0.3)
-    if ax_t.get_legend_handles_labels()[0]:
-        ax_t.legend(fontsize=8, loc="best")
+    _label_axes(ax_t, "time (s)", "3-D separation, centre to centre (m)",
+                "Separation from the ego (closest approach: dot)")
     # symlog: linear below 1 m (a vertical separation of 0 is common), logarithmic above
     ax_hv.set_xscale("symlog", linthresh=1.0)
     ax_hv.set_yscale("symlog", linthresh=1.0)
@@ -603,12 +609,8 @@ def plot_separation(traces: Mapping[str, Sequence[LoopFrame]], bands: Sequence[t
     _plain_log_ticks(ax_hv.yaxis, 1.0)
     ax_hv.set_xlim(left=0.0)
     ax_hv.set_ylim(bottom=0.0)
-    ax_hv.set_xlabel("horizontal separation (m)")
-    ax_hv.set_ylabel("vertical separation (m)")
-    ax_hv.set_title("Horizontal vs vertical separation: inside a rectangle = inside that volume")
-    ax_hv.grid(True, which="both", alpha=0.3)
-    if ax_hv.get_legend_handles_labels()[0]:
-        ax_hv.legend(fontsize=8, loc="best")
+    _label_axes(ax_hv, "horizontal separation (m)", "vertical separation (m)",
+                "Horizontal vs vertical separation: inside a rectangle = inside that volume")
     return _save(fig, path)
 
 
@@ -725,15 +727,8 @@ def plot_paths(traces: Mapping[str, Sequence[LoopFrame]], path: Path) -> Path:
     ax_top.plot([], [], "x", color="black", ms=9, mew=2, label="closest approach (ego, intruder)")
     ax_top.plot([], [], "o", color="black", ms=6, label="start")
     ax_top.set_aspect("equal", adjustable="datalim")
-    ax_top.set_xlabel("x (m)")
-    ax_top.set_ylabel("y (m)")
-    ax_top.set_title("Top view")
-    ax_top.grid(True, alpha=0.3)
-    ax_top.legend(fontsize=8, loc="best")
-    ax_side.set_xlabel("along-track distance on the mission path (m)")
-    ax_side.set_ylabel("altitude (m)")
-    ax_side.set_title("Side view")
-    ax_side.grid(True, alpha=0.3)
+    _label_axes(ax_top, "x (m)", "y (m)", "Top view")
+    _label_axes(ax_side, "along-track distance on the mission path (m)", "altitude (m)", "Side view", legend=False)
     return _save(fig, path)
 
 
