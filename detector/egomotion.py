@@ -51,6 +51,7 @@ Axes: body x forward, y left, z up (the IMU's); camera x right, y down, z optica
 
 from __future__ import annotations
 
+import abc
 import math
 from collections import deque
 from collections.abc import Iterable, Sequence
@@ -149,7 +150,7 @@ def _imu_arrays(samples: Sequence[ImuSample]) -> tuple[np.ndarray, np.ndarray, n
     return t, gyro, acc
 
 
-class _EstimatorBase:
+class _EstimatorBase(abc.ABC):
     """What both implementations share: input checks, initialisation, the frame clock and the projection. A
     subclass holds the filters: ``_start_filters``, ``_propagate`` (the samples after the first, with the frame
     integral), ``_tilt_state`` and ``_head_state``."""
@@ -257,20 +258,25 @@ class _EstimatorBase:
         return motion_from_rotation(rot, self.intrinsics, self.rotation_cam_from_body)
 
     # -- the filters (subclasses) --------------------------------------------------------------------------------
+    @abc.abstractmethod
     def _reset_filters(self) -> None:
-        raise NotImplementedError
+        """Both EKFs back to their priors."""
 
+    @abc.abstractmethod
     def _start_filters(self, t_s: float, gyro: np.ndarray, roll_rad: float, pitch_rad: float) -> None:
-        raise NotImplementedError
+        """Initialise the filters at the first sample (tilt from its accelerometer reading)."""
 
+    @abc.abstractmethod
     def _propagate(self, t: np.ndarray, gyro: np.ndarray, acc: np.ndarray) -> None:
-        raise NotImplementedError
+        """Run both EKFs over the samples ``t`` (n,), ``gyro`` and ``acc`` (n, 3) and integrate the rotation."""
 
+    @abc.abstractmethod
     def _tilt_state(self) -> np.ndarray:
-        raise NotImplementedError
+        """EKF 1's state (roll, pitch, b_x, b_y), (4,)."""
 
+    @abc.abstractmethod
     def _head_state(self) -> np.ndarray:
-        raise NotImplementedError
+        """EKF 2's state (yaw, b_z), (2,)."""
 
 
 # ---------------------------------------------------------------------------------------------------------------

@@ -340,7 +340,7 @@ def test_rtl_build_says_so_on_a_miss_and_nothing_on_a_hit(tmp_path, capsys):
 
 def test_ci_runs_lint_before_the_tests():
     run = (REPO / ".ci" / "run").read_text().strip().splitlines()
-    assert run[-1] == "make lint test"
+    assert run[-2:] == ["make lint", "make test"]  # set -e: a lint failure stops CI before the tests
     makefile = (REPO / "Makefile").read_text()
     lint = makefile.split("\nlint:", 1)[1].split("\n\n", 1)[0]
     assert "ruff check sim detector rtl_bridge scenarios tests" in lint and "-m rtl_bridge.lint" in lint
