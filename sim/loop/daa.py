@@ -548,7 +548,7 @@ class _IntruderTally:
     id_switches: int = 0
 
 
-def _owner(box: Box, objects: Sequence[GroundTruthObject]) -> int | None:
+def box_owner(box: Box, objects: Sequence[GroundTruthObject]) -> int | None:
     """The object id of the true box ``box`` overlaps with the largest IoU (ties: the lower id), or None."""
     best: tuple[float, int] | None = None
     for o in objects:
@@ -639,7 +639,7 @@ class DaaMonitor:
                 tally.in_range += 1
         # detections
         self._scorer.add(step.frame, frame.detections)
-        detected = {oid for b in frame.detections.boxes if (oid := _owner(b, objects)) is not None}
+        detected = {oid for b in frame.detections.boxes if (oid := box_owner(b, objects)) is not None}
         for oid in detected:
             tally = self._tallies[oid]
             tally.detected += 1
@@ -668,7 +668,7 @@ class DaaMonitor:
         best: dict[int, tuple[float, int]] = {}  # object id → (-IoU, track id) of its best confirmed track
         for tr in tracks:
             if tr.box is not None:
-                oid = _owner(tr.box, objects)
+                oid = box_owner(tr.box, objects)
                 if oid is None:
                     self._track_owner.pop(tr.track_id, None)
                     continue

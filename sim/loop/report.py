@@ -38,6 +38,7 @@ from matplotlib.ticker import LogFormatter
 from detector.errors import UavtbError
 from detector.types import Box, CameraFrame, IntruderKind
 from sim.export import VideoWriteError, annotate, open_mp4_writer, verify_video
+from sim.loop.daa import box_owner
 from sim.loop.types import LoopFrame, Track, TrackStatus
 
 DETECTION_BGR = (0, 220, 0)
@@ -154,10 +155,11 @@ def nearest_separation(frame: LoopFrame) -> tuple[int, float] | None:
 class IntruderTimeline:
     """What the loop knew of one intruder, frame by frame: each array (N,) bool over the trace's frames.
 
-    ``in_view``: the ground truth lists it in the frame. ``detected``: a detection box overlaps its true box.
+    ``in_view``: the ground truth lists it in the frame. ``detected``: a detection box belongs to it.
     ``tracked``: a confirmed (or coasting) track is on it. ``alerted``: the alert names it (``object_ids``) or
-    names a track on it. A track is *on* an intruder in a frame where the track's box overlaps the intruder's true
-    box; while it has no box (coasting, or the intruder out of view) it stays on the intruder it was last on.
+    names a track on it. A box belongs to the intruder whose true box it overlaps with the largest IoU, as the DAA
+    monitor attributes it (``sim.loop.daa.box_owner``); a track is *on* the intruder its box belongs to, and while
+    it has no box (coasting, or the intruder out of view) it stays on the intruder it was last on.
     ``t_closest_s``: the time of closest approach (true positions, centre to centre); None when the intruder's
     state is in no frame.
     """
@@ -181,15 +183,16 @@ def intruder_timelines(trace: Sequence[LoopFrame]) -> dict[int, IntruderTimeline
     in_view, detected, tracked, alerted = (np.zeros((n, len(ids)), bool) for _ in range(4))
     track_on: dict[int, int] = {}  # track id -> the object id it was last on
     for i, f in enumerate(trace):
-        objects = {o.object_id: o for o in f.step.frame.objects}
-        for oid, o in objects.items():
-            in_view[i, col[oid]] = True
-            detected[i, col[oid]] = any(b.overlaps(o.box) for b in f.detections.boxes)
+        objects = f.step.frame.objects
+        for o in objects:
+            in_view[i, col[o.object_id]] = True
+        for b in f.detections.boxes:  # attributed as the DAA monitor does (sim.loop.daa.box_owner)
+            if (oid := box_owner(b, objects)) is not None:
+                detected[i, col[oid]] = True
         for tr in f.tracks:
             if tr.box is not None:
-                on = [oid for oid, o in objects.items() if tr.box.overlaps(o.box)]
-                if on:  # the largest overlap when the box touches several
-                    track_on[tr.track_id] = max(on, key=lambda oid: _overlap_px(tr.box, objects[oid].box))
+                if (oid := box_owner(tr.box, objects)) is not None:
+                    track_on[tr.track_id] = oid
                 else:
                     track_on.pop(tr.track_id, None)
             oid = track_on.get(tr.track_id)
@@ -212,12 +215,6 @@ def intruder_timelines(trace: Sequence[LoopFrame]) -> dict[int, IntruderTimeline
         out[oid] = IntruderTimeline(oid, t, in_view[:, k], detected[:, k], tracked[:, k], alerted[:, k],
                                     None if s is None else float(s.t_s[s.closest]))
     return out
-
-
-def _overlap_px(a: Box, b: Box) -> int:
-    ix = min(a.x1, b.x1) - max(a.x0, b.x0) + 1
-    iy = min(a.y1, b.y1) - max(a.y0, b.y0) + 1
-    return max(ix, 0) * max(iy, 0)
 
 
 # ------------------------------------------------------------------------------------------------------ video
