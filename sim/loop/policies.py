@@ -33,7 +33,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from sim.loop.types import Alert, PolicyObservation, Track
+from sim.loop.types import Alert, PolicyObservation, Track, bearing_of
 from sim.types import VelocityCommand
 
 
@@ -153,12 +153,6 @@ def _heading_rad(quat_wxyz: np.ndarray) -> float:
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
-def _bearing(vector_world: np.ndarray) -> tuple[float, float]:
-    """(azimuth, elevation) in rad of a world vector (the stabilised frame of sim/loop/types.py)."""
-    x, y, z = (float(c) for c in vector_world)
-    return math.atan2(y, x), math.atan2(z, math.hypot(x, y))
-
-
 # ------------------------------------------------------------------------------------------------ policies
 class NonePolicy:
     """``none``: the unequipped ego; always flies its mission path and never alerts."""
@@ -252,7 +246,7 @@ class OraclePolicy(_EscapingPolicy):
             threats.sort(key=lambda x: (x[0], x[1]))
             self.alert = Alert(observation.t_s, object_ids=tuple(sorted(oid for _, oid, _ in threats)))
             t_cpa, _, rel_p = threats[0]
-            az, el = _bearing(rel_p)
+            az, el = bearing_of(rel_p)
             return self._escape.command(observation, (az, el, t_cpa))
         self.alert = None
         return self._escape.command(observation, None)

@@ -52,7 +52,7 @@ from scipy.optimize import linear_sum_assignment
 
 from detector.geometry import matrix_from_quat_wxyz
 from detector.types import Box, CameraIntrinsics
-from sim.loop.types import Track, TrackStatus
+from sim.loop.types import Track, TrackStatus, bearing_of
 
 _TWO_PI = 2.0 * math.pi
 _UNASSIGNABLE = 1e6  # cost of a pair outside its gate (radians are never this large)
@@ -292,8 +292,7 @@ class Tracker:
         rays = self.intrinsics.pixel_to_ray_cam([cx, box.x0 - 0.5, box.x1 + 0.5], [cy, box.y0 - 0.5, box.y1 + 0.5])
         size = float(np.arccos(np.clip(rays[1] @ rays[2], -1.0, 1.0)))
         los = r_wc @ rays[0]
-        az = math.atan2(float(los[1]), float(los[0]))
-        el = math.atan2(float(los[2]), math.hypot(float(los[0]), float(los[1])))
+        az, el = bearing_of(los)
         w, h = self.intrinsics.width_px, self.intrinsics.height_px
         clipped = box.x0 <= 0 or box.y0 <= 0 or box.x1 >= w - 1 or box.y1 >= h - 1
         return BearingMeasurement(az, el, size, los, box, clipped)

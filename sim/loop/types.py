@@ -29,6 +29,13 @@ from sim.types import (
 )
 
 
+def bearing_of(vector_world: np.ndarray) -> tuple[float, float]:
+    """(azimuth, elevation) in rad of a world vector (3,) in the stabilised frame (module docstring); the inverse of
+    ``Track.line_of_sight_world``."""
+    x, y, z = (float(c) for c in vector_world)
+    return math.atan2(y, x), math.atan2(z, math.hypot(x, y))
+
+
 class TrackStatus(enum.Enum):
     """A track's life: tentative until M of its last N frames had a detection, then confirmed; coasting while it
     is confirmed but missed the latest frame (it is deleted after too many misses)."""
