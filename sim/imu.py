@@ -24,7 +24,8 @@ g-sensitivity and temperature drift are not modelled.
 
 Random numbers: the turn-on biases take 6 standard normals at construction; each :meth:`ImuModel.sample` takes 12
 (gyro walk, accel walk, gyro white, accel white, 3 each, in that order) from the given ``numpy.random.Generator``,
-so a seed fixes every reading.
+so a seed fixes every reading. The simulator draws a whole camera frame's deviates in one call (the same stream) and
+runs the same arithmetic (``sim._flight_kernels.imu_sample_into``) inside its compiled tick loop, on ``state``.
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ import numpy as np
 
 from detector.types import ImuSample
 from scenarios.schema import ImuConfig
+from sim import _flight_kernels as K
 
 
 class ImuModel:
@@ -62,19 +64,30 @@ class ImuModel:
         self.gyro_white_std_radps = config.gyro_noise_density_radps_rthz * sqrt_rate
         self.accel_white_std_mps2 = config.accel_noise_density_mps2_rthz * sqrt_rate
         turn_on = rng.standard_normal(6)
-        self._gyro_bias = config.gyro_turn_on_bias_radps * turn_on[:3]
-        self._accel_bias = config.accel_turn_on_bias_mps2 * turn_on[3:]
-        self._t_prev_s: float | None = None
+        #: (4,): gyro bias walk density, accel bias walk density, gyro white std, accel white std
+        self.consts = np.array([config.gyro_bias_rw_radps2_rthz, config.accel_bias_rw_mps3_rthz,
+                                self.gyro_white_std_radps, self.accel_white_std_mps2])
+        #: (7,): gyro bias (3), accel bias (3), time of the previous sample (NaN: none yet)
+        self.state = np.empty(7)
+        self.state[:3] = config.gyro_turn_on_bias_radps * turn_on[:3]
+        self.state[3:6] = config.accel_turn_on_bias_mps2 * turn_on[3:]
+        self.state[6] = math.nan
+        self._out = np.empty(7)
+
+    @property
+    def rng(self) -> np.random.Generator:
+        """The generator the readings draw from (12 standard normals per sample)."""
+        return self._rng
 
     @property
     def gyro_bias_radps(self) -> np.ndarray:
         """Current gyro bias (rad/s, (3,), a copy)."""
-        return self._gyro_bias.copy()
+        return self.state[:3].copy()
 
     @property
     def accel_bias_mps2(self) -> np.ndarray:
         """Current accelerometer bias (m/s², (3,), a copy)."""
-        return self._accel_bias.copy()
+        return self.state[3:6].copy()
 
     def sample(self, t_s: float, true_gyro_radps: np.ndarray, true_accel_mps2: np.ndarray) -> ImuSample:
         """One reading at time ``t_s`` (s, non-decreasing) of the true body rates (rad/s, (3,)) and specific force
@@ -87,16 +100,10 @@ class ImuModel:
                 f"found {gyro.shape} and {accel.shape}"
             )
         t = float(t_s)
-        dt = 0.0 if self._t_prev_s is None else t - self._t_prev_s
-        if dt < 0.0:
-            raise ValueError(f"ImuModel.sample: expected t_s >= the previous {self._t_prev_s!r} s, found {t!r}")
-        self._t_prev_s = t
-        n = self._rng.standard_normal(12)
-        sqrt_dt = math.sqrt(dt)
-        self._gyro_bias = self._gyro_bias + self.config.gyro_bias_rw_radps2_rthz * sqrt_dt * n[0:3]
-        self._accel_bias = self._accel_bias + self.config.accel_bias_rw_mps3_rthz * sqrt_dt * n[3:6]
-        return ImuSample(
-            t_s=t,
-            gyro_radps=gyro + self._gyro_bias + self.gyro_white_std_radps * n[6:9],
-            accel_mps2=accel + self._accel_bias + self.accel_white_std_mps2 * n[9:12],
-        )
+        t_prev = float(self.state[6])
+        if t < t_prev:
+            raise ValueError(f"ImuModel.sample: expected t_s >= the previous {t_prev!r} s, found {t!r}")
+        out = self._out
+        K.imu_sample_into(self.consts, self.state, t, float(gyro[0]), float(gyro[1]), float(gyro[2]),
+                          float(accel[0]), float(accel[1]), float(accel[2]), self._rng.standard_normal(12), out)
+        return ImuSample(t_s=t, gyro_radps=out[1:4].copy(), accel_mps2=out[4:7].copy())

@@ -18,6 +18,11 @@ So sensors, control, camera and IMU all see one consistent instant, and a frame 
 with every IMU sample in ``(t_{n-1}, t_n]``. Splitting ``mj_step`` this way needs the Euler integrator (set by
 ``sim/world.py``).
 
+Steps 1 (the loads), 2, 3, 5 and 6 run compiled (``sim._flight_kernels.run_ticks``: one call per stretch of ticks,
+calling MuJoCo's C step functions directly); the intruders, the camera and the exact crash check (wherever the
+kernel's broad phase finds the ego's box near the ground or a structure) stay in Python between those calls. Each
+frame's wind and IMU deviates are drawn in one call per stream, in the order the per-tick models draw them.
+
 Scripted flight (``command=None``): the ego follows its nominal path (set-points integrated exactly) with a
 velocity command of ``v_nominal + K_pos·(p_nominal − p)``, the nominal yaw and a reference acceleration (the nominal
 velocity's central difference over ±0.3 s), so it stays close to the path that the encounters are defined against
@@ -56,7 +61,8 @@ import numpy as np
 from detector.errors import DependencyMissing
 from detector.types import CameraIntrinsics, ImuSample
 from scenarios.schema import Scenario
-from sim.controller import QuadrotorController, wrap_pi
+from sim import _flight_kernels as K
+from sim.controller import QuadrotorController
 from sim.models import AIR_DENSITY_KGPM3, QUADROTOR
 from sim.trajectories import heading_quat_wxyz
 from sim.types import (
@@ -83,17 +89,9 @@ def _generator(ss: np.random.SeedSequence) -> np.random.Generator:
     return np.random.Generator(np.random.PCG64(ss))
 
 
-def _trusted_command(velocity_mps: np.ndarray, yaw_rate_radps: float) -> VelocityCommand:
-    """A VelocityCommand from values this module computed (finite (3,) float arrays it does not change again),
-    without the validating copy of ``VelocityCommand.__init__``: set-points are made on every control tick."""
-    cmd = object.__new__(VelocityCommand)
-    object.__setattr__(cmd, "velocity_mps", velocity_mps)
-    object.__setattr__(cmd, "yaw_rate_radps", float(yaw_rate_radps))
-    return cmd
-
-
 _ZERO3 = np.zeros(3)
 _ZERO3.setflags(write=False)
+_NO_ROWS = np.zeros((1, K.NOMINAL_COLS))  # a stand-in table for inputs a frame does not read
 
 # Airframe drag F = -(½ρ·CdA·|v| + k_lin)·v (QuadrotorParams.drag_force_n), evaluated per physics tick inline with the
 # same operation order.
@@ -113,7 +111,8 @@ class Simulation:
     (3, 3): the camera axes (OpenCV: x right, y down, z optical axis) as rows in body coordinates (x forward, y left,
     z up), so ``v_cam = R @ v_body``; ``envelope`` (CommandEnvelope); ``ego_radius_m`` (m, the ego's bounding
     sphere: centre to rotor tip); ``camera_period_s``; ``n_frames`` (frames in ``duration_s``, t = 0 included; the
-    run may go on beyond it).
+    run may go on beyond it); ``frame_setpoints_mps`` ((n, 3), m/s, world): the velocity set-point the controller
+    flew at each of the last ``step_frame``'s control ticks, in time order.
     """
 
     def __init__(self, scenario: Scenario, *, seed: int | None = None, render: bool = True):
@@ -145,13 +144,9 @@ class Simulation:
         self._qpos_pos = self.data.qpos[self._qadr:self._qadr + 3]
         self._qpos_quat = self.data.qpos[self._qadr + 3:self._qadr + 7]
         self._qvel_rot = self.data.qvel[self._vadr + 3:self._vadr + 6]
-        self._xfrc_lin = self.data.xfrc_applied[self._ego, :3]
-        self._xfrc_rot = self.data.xfrc_applied[self._ego, 3:]
-        self._xmat_ego = self.data.xmat[self._ego].reshape(3, 3)
-        self._ctrl = self.data.ctrl
-        self._gyro_view = self.data.sensordata[self._gyro_adr:self._gyro_adr + 3]
-        self._accel_view = self.data.sensordata[self._accel_adr:self._accel_adr + 3]
-        self._rel_buf = np.empty(3)  # the ego's velocity relative to the air, per tick
+        self._xmat_ego_flat = self.data.xmat[self._ego]
+        self._xfrc_ego = self.data.xfrc_applied[self._ego]
+        self._init_kernel()
 
         try:
             from sim.camera import EgoCamera
@@ -188,15 +183,25 @@ class Simulation:
         self._imu = self._imu_class(ego.imu, _generator(streams.imu))
         # advanced on control ticks: gusts and turbulence moments have time constants of 0.1 s and more
         self._wind = Wind(self.scenario.world.wind, 1.0 / self.scenario.timing.control_hz, _generator(streams.wind))
-        self._wind_still = self._wind.still
-        self._air_mps = self._wind.air_velocity_mps  # changes only when the wind steps (control ticks)
+        w, ints, fl = self._wind, self._k_ints, self._k_floats
+        ints[K.I_WIND_GUST], ints[K.I_WIND_TORQUE] = int(w.gust.draws), int(w.torque.draws)
+        ints[K.I_WIND_STILL] = int(w.still)
+        fl[K.F_GUST_A], fl[K.F_GUST_B] = w.gust.a, w.gust.b
+        fl[K.F_TORQUE_A], fl[K.F_TORQUE_B] = w.torque.a, w.torque.b
+        fl[K.F_MEAN:K.F_MEAN + 3] = w.mean_mps
         if not fresh_camera:
             self._camera.reset(_generator(streams.camera))
         self._tick = 0
+        self._phase = K.PHASE_STEP1
         self._frame_index = -1
         self._crash: Crash | None = None
-        self._commanded = False  # once a command was flown, the mission path is rejoined through the limiter
-        self._setpoint_mps = np.asarray(self.world.nominal.state(0.0)[1], float).copy()
+        # once a command was flown, the mission path is rejoined through the limiter
+        ints[K.I_COMMANDED] = 0
+        self._sim_state = np.empty(K.SIM_STATE)  # velocity set-point, air velocity (changes when the wind steps)
+        self._sim_state[K.SS_SETPOINT:K.SS_SETPOINT + 3] = self.world.nominal.state(0.0)[1]
+        self._sim_state[K.SS_AIR:K.SS_AIR + 3] = w.air_velocity_mps
+        if self._nominal_of is not self.world.nominal:
+            self._nominal_of, self._nominal_rows = self.world.nominal, np.empty((0, K.NOMINAL_COLS))
         self._pending_imu: list[ImuSample] = self._preflight_imu(ego.imu.preflight_s)
 
     def reset(self, seed: int | None = None) -> None:
@@ -255,7 +260,9 @@ class Simulation:
             d.mocap_quat[body.mocap_id] = q
         self.world.parts.apply(d.qpos, d.qvel, t_s)
 
-    def _scripted_command(self, t_s: float) -> tuple[VelocityCommand, float, np.ndarray]:
+    def _nominal_reference(self, t_s: float) -> np.ndarray:
+        """The mission path's reference at a control tick, one ``nominal`` row of ``sim._flight_kernels.run_ticks``:
+        position (3), velocity (3), reference acceleration (3), yaw, yaw rate."""
         p_nom, v_nom = self.world.nominal.state(t_s)
         # Reference acceleration: the nominal velocity's central difference over ±ACCEL_FF_HALF_WINDOW_S. The nominal
         # path changes velocity in steps; this spreads each step over a short window, so the vehicle starts to
@@ -268,11 +275,20 @@ class Simulation:
         else:
             a_ff = (nom.state(t_s + h)[1] - nom.state(t_lo)[1]) / (t_s + h - t_lo)
         yaw_nom, rate_nom = self.world.nominal.yaw(t_s)
-        corr = PATH_POSITION_GAIN_PER_S * (p_nom - self._qpos_pos)
-        n = math.sqrt(corr.dot(corr))  # = np.linalg.norm, without its overhead
-        if n > PATH_CORRECTION_LIMIT_MPS:
-            corr *= PATH_CORRECTION_LIMIT_MPS / n
-        return _trusted_command(v_nom + corr, rate_nom), yaw_nom, a_ff
+        return np.concatenate([p_nom, v_nom, a_ff, [yaw_nom, rate_nom]])
+
+    def _nominal_table(self, last_tick: int) -> np.ndarray:
+        """Rows of ``_nominal_reference`` for control ticks 0, div, 2·div, ... up to ``last_tick`` at least; the
+        table grows a second at a time and is kept across ``reset`` (the mission path depends on the scenario
+        only)."""
+        rows = self._nominal_rows
+        need = last_tick // self._div_control + 1
+        if rows.shape[0] < need:
+            per_s = int(round(self.scenario.timing.control_hz))
+            n = max(need, rows.shape[0] + per_s)
+            new = [self._nominal_reference(k * self._div_control / self.physics_hz) for k in range(rows.shape[0], n)]
+            rows = self._nominal_rows = np.vstack([rows, np.array(new).reshape(-1, K.NOMINAL_COLS)])
+        return rows
 
     def _ego_state(self, t_s: float) -> EgoState:
         d = self.data
@@ -315,7 +331,7 @@ class Simulation:
     @property
     def velocity_setpoint_mps(self) -> np.ndarray:
         """The velocity set-point (m/s, world, (3,)) of the last control tick (a copy)."""
-        return np.array(self._setpoint_mps, float)
+        return self._sim_state[K.SS_SETPOINT:K.SS_SETPOINT + 3].copy()
 
     @property
     def crash(self) -> Crash | None:
@@ -329,31 +345,6 @@ class Simulation:
             p, v = body.member.trajectory.state(t_s)
             out.append(IntruderState(body.member.object_id, body.kind, p, v))
         return tuple(out)
-
-    def _commanded_setpoint(self, command: VelocityCommand | None, t_s: float
-                            ) -> tuple[VelocityCommand, float | None, np.ndarray]:
-        """The slewed set-point of a control tick after the first command (module docstring): velocity command,
-        yaw set-point (None: the controller integrates the yaw rate) and acceleration feed-forward."""
-        env, dt = self.envelope, self._control_dt_s
-        yaw_sp = None
-        if command is None:  # rejoin the mission path
-            target, yaw_nom, _ = self._scripted_command(t_s)
-            target = env.clip(VelocityCommand(target.velocity_mps, 0.0))
-            prev_yaw = self.controller.yaw_setpoint_rad
-            max_turn = env.max_yaw_rate_radps * dt
-            turn = min(max(wrap_pi(yaw_nom - prev_yaw), -max_turn), max_turn)
-            yaw_sp, yaw_rate = prev_yaw + turn, turn / dt
-        else:
-            target, yaw_rate = command, command.yaw_rate_radps
-        prev = self._setpoint_mps
-        delta = target.velocity_mps - prev
-        n = float(np.sqrt(delta @ delta))
-        max_dv = env.max_accel_mps2 * dt
-        if n > max_dv:
-            delta = delta * (max_dv / n)
-        sp = prev + delta
-        self._setpoint_mps = sp
-        return VelocityCommand(sp, yaw_rate), yaw_sp, delta / dt
 
     def _check_crash(self, t_s: float) -> None:
         d = self.data
@@ -369,53 +360,77 @@ class Simulation:
         if what is not None:
             self._crash = Crash(t_s, what)
 
-    def _loads_and_step1(self, t_s: float) -> None:
-        """The ego's airframe drag and turbulence moment into ``xfrc_applied``, ``mj_step1``, the crash check."""
-        # drag acts on the velocity relative to the air; turbulence moments are body-frame torques (world here)
-        rel = np.subtract(self._qvel_lin, self._air_mps, out=self._rel_buf)
-        np.multiply(rel, -(_DRAG_QUAD_COEF * math.sqrt(rel.dot(rel)) + QUADROTOR.linear_drag_n_per_mps),
-                    out=self._xfrc_lin)
-        if not self._wind_still:
-            np.matmul(self._xmat_ego, self._wind.torque_body_nm, out=self._xfrc_rot)
-        mujoco.mj_step1(self.model, self.data)
-        if self._crash is None and (self.data.ncon or self._qpos_pos[2] <= GROUND_Z_M):
-            self._check_crash(t_s)
-
-    def _run_tick(self, command: VelocityCommand | None, capture_index: int | None) -> SimStep | None:
-        m, d, i = self.model, self.data, self._tick
-        t_s = i / self.physics_hz
-        control_tick = i % self._div_control == 0
-        if capture_index is not None:
-            self._set_intruders(t_s)
-        if control_tick and i > 0:
-            self._wind.step()
-            self._air_mps = self._wind.air_velocity_mps
-        self._loads_and_step1(t_s)
-        if control_tick:
-            if command is None and not self._commanded:
-                cmd, yaw_sp, a_ff = self._scripted_command(t_s)
-                self._setpoint_mps = cmd.velocity_mps
+    def _init_kernel(self) -> None:
+        """The constant inputs of ``sim._flight_kernels.run_ticks``: MuJoCo's step functions, index and parameter
+        tables, and the geoms the ego's collision box could touch (for its broad-phase contact test)."""
+        m = self.model
+        self._mj_step1, self._mj_step2 = K.mujoco_step_functions()
+        ints = self._k_ints = np.zeros(K.TICK_INTS, np.int64)
+        ints[K.I_QADR], ints[K.I_VADR] = self._qadr, self._vadr
+        ints[K.I_ACT:K.I_ACT + 4] = self._act_ids
+        ints[K.I_GYRO], ints[K.I_ACCEL] = self._gyro_adr, self._accel_adr
+        ints[K.I_DIV_CONTROL], ints[K.I_DIV_IMU] = self._div_control, self._div_imu
+        ints[K.I_EGO_GEOM] = self._ego_geom
+        fl = self._k_floats = np.zeros(K.TICK_FLOATS)
+        fl[K.F_PHYSICS_HZ] = self.physics_hz
+        fl[K.F_DRAG_QUAD], fl[K.F_DRAG_LIN] = _DRAG_QUAD_COEF, QUADROTOR.linear_drag_n_per_mps
+        fl[K.F_GROUND_Z] = GROUND_Z_M
+        env = self.envelope
+        fl[K.F_ENV_H], fl[K.F_ENV_CLIMB] = env.max_horizontal_speed_mps, env.max_climb_rate_mps
+        fl[K.F_ENV_DESCENT], fl[K.F_ENV_YAW] = env.max_descent_rate_mps, env.max_yaw_rate_radps
+        fl[K.F_ENV_ACCEL] = env.max_accel_mps2
+        fl[K.F_PATH_GAIN], fl[K.F_PATH_LIMIT] = PATH_POSITION_GAIN_PER_S, PATH_CORRECTION_LIMIT_MPS
+        fl[K.F_CONTROL_DT] = self._control_dt_s
+        # Contact candidates: every geom whose contype/conaffinity pairs with the ego's box (or an explicit pair),
+        # off the ego's body. Reach: how close (bounding spheres, or the box's centre to a plane) they must come
+        # before MuJoCo could report a contact; margins added in full, so the test never misses one.
+        e = self._ego_geom
+        paired = {int(g) for a, b in zip(m.pair_geom1, m.pair_geom2, strict=True) for g in (a, b) if e in (a, b)}
+        margin_all = abs(float(m.opt.o_margin))
+        cand, plane, reach = [], [], []
+        for g in range(m.ngeom):
+            if g == e or m.geom_bodyid[g] == m.geom_bodyid[e]:
+                continue
+            pairs = (m.geom_contype[e] & m.geom_conaffinity[g]) or (m.geom_contype[g] & m.geom_conaffinity[e])
+            if not pairs and g not in paired:
+                continue
+            margin = float(m.geom_margin[e] + m.geom_margin[g]) + margin_all
+            is_plane = m.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE
+            cand.append(g)
+            plane.append(is_plane)
+            if is_plane:
+                reach.append(float(m.geom_rbound[e]) + margin)
             else:
-                self._commanded = True
-                cmd, yaw_sp, a_ff = self._commanded_setpoint(command, t_s)
-            thrust = self.controller.update(self._qvel_lin, self._qpos_quat, self._qvel_rot, cmd,
-                                            yaw_setpoint_rad=yaw_sp, accel_feedforward_mps2=a_ff)
-            self._ctrl[self._act_ids] = thrust
-        result = None
-        if capture_index is not None:
-            ego = self._ego_state(t_s)
-            frame = self._camera.capture(capture_index, t_s, render=self.render)
-            result = (frame, ego, self.intruder_states(t_s))
-        mujoco.mj_step2(m, d)
-        if i % self._div_imu == 0:
-            gyro = self._gyro_view.copy()
-            accel = self._accel_view.copy()
-            self._pending_imu.append(self._imu.sample(t_s, gyro, accel))
-        self._tick += 1
-        if result is None:
-            return None
-        frame, ego, intruders = result
-        return SimStep(frame=frame, imu=(), ego=ego, intruders=intruders)
+                rg = float(m.geom_rbound[g])
+                reach.append(float(m.geom_rbound[e]) + rg + margin if rg > 0 else math.inf)
+        self._cand = np.array(cand, np.int64)
+        self._cand_plane = np.array(plane, np.bool_)
+        self._cand_reach = np.array(reach, float)
+        self.frame_setpoints_mps = np.empty((0, 3))
+        self._nominal_of = None
+        self._nominal_rows = np.empty((0, K.NOMINAL_COLS))
+
+    def _advance(self, end_tick: int, end_phase: int, command: np.ndarray, nominal: np.ndarray,
+                 wind_noise: np.ndarray, wind_first: int, imu_noise: np.ndarray, imu_out: np.ndarray,
+                 imu_first: int, setpoints: np.ndarray, setpoint_first: int) -> None:
+        """Run the compiled tick chain up to (``end_tick``, ``end_phase``), doing the exact contact check (crash)
+        wherever the kernel's broad phase stops it."""
+        d = self.data
+        while True:
+            code = K.run_ticks(
+                self._mj_step1, self._mj_step2, self.model._address, d._address, d.qpos, d.qvel, self._xfrc_ego,
+                self._xmat_ego_flat, d.ctrl, d.sensordata, d.geom_xpos, d.geom_xmat, self._k_ints, self._k_floats,
+                self.controller.consts, self.controller.state, self._wind.gust.value, self._wind.torque.value,
+                self._imu.consts, self._imu.state, self._sim_state, command, nominal, 0, wind_noise, wind_first,
+                imu_noise, imu_out, imu_first, setpoints, setpoint_first, self._cand, self._cand_plane, self._cand_reach, self._tick,
+                self._phase, end_tick, end_phase, self._crash is None,
+            )  # fmt: skip
+            self._tick, self._phase = divmod(int(code), 3)
+            if self._tick == end_tick and self._phase == end_phase:
+                return
+            # stopped after mj_step1 of a tick where the ego may touch something: MuJoCo's contacts decide
+            if self._crash is None and (d.ncon or self._qpos_pos[2] <= GROUND_Z_M):
+                self._check_crash(self._tick / self.physics_hz)
 
     # ----------------------------------------------------------------------------------------------------------
     @property
@@ -444,24 +459,41 @@ class Simulation:
             command = self.envelope.clip(command)
         k = self._frame_index + 1
         last_tick = k * self._div_camera
-        step = None
-        div_control, div_imu = self._div_control, self._div_imu
-        m, d = self.model, self.data
-        while self._tick <= last_tick:
-            i = self._tick
-            if i % div_control and i % div_imu and i != last_tick:
-                # a physics-only tick (no control, IMU or camera work): _run_tick's steps 1, 2 and 5
-                self._loads_and_step1(i / self.physics_hz)
-                mujoco.mj_step2(m, d)
-                self._tick = i + 1
-                continue
-            out = self._run_tick(command, k if i == last_tick else None)
-            if out is not None:
-                step = out
-        assert step is not None
-        imu, self._pending_imu = tuple(self._pending_imu), []
+        first = self._tick
+        div_c, div_i = self._div_control, self._div_imu
+        # the frame's inputs to the kernel: the command, the mission reference, the wind and IMU deviates (drawn
+        # in one call each, in the order the per-tick models draw them)
+        cmd = np.zeros(5)
+        if command is not None:
+            cmd[:3], cmd[3], cmd[4] = command.velocity_mps, command.yaw_rate_radps, 1.0
+            nominal = self._nominal_rows if self._nominal_rows.shape[0] else _NO_ROWS
+        else:
+            nominal = self._nominal_table(last_tick)
+        wind_first = max(-(-first // div_c), 1)
+        n_wind = last_tick // div_c - wind_first + 1
+        per_step = self._wind.draws_per_step
+        wind_noise = self._wind.rng.standard_normal((n_wind, per_step)) if n_wind > 0 and per_step else _NO_ROWS
+        imu_first = -(-first // div_i)
+        n_imu = max(last_tick // div_i - imu_first + 1, 0)
+        imu_noise = self._imu.rng.standard_normal((n_imu, 12))
+        imu_out = np.empty((n_imu, 7))
+        sp_first = -(-first // div_c)
+        setpoints = np.empty((max(last_tick // div_c - sp_first + 1, 0), 3))
+        args = (cmd, nominal, wind_noise, wind_first, imu_noise, imu_out, imu_first, setpoints, sp_first)
+        self._advance(last_tick, K.PHASE_STEP1, *args)  # the ticks before the frame's own
+        t_s = last_tick / self.physics_hz
+        self._set_intruders(t_s)  # kinematic intruders at the frame time (module docstring, step 1)
+        self._advance(last_tick, K.PHASE_STEP2, *args)  # loads, mj_step1, control
+        ego = self._ego_state(t_s)
+        frame = self._camera.capture(k, t_s, render=self.render)
+        intruders = self.intruder_states(t_s)
+        self._advance(last_tick + 1, K.PHASE_STEP1, *args)  # mj_step2, IMU
+        imu = tuple(ImuSample(float(r[0]), r[1:4], r[4:7]) for r in imu_out)
+        if self._pending_imu:
+            imu, self._pending_imu = tuple(self._pending_imu) + imu, []
         self._frame_index = k
-        return SimStep(frame=step.frame, imu=imu, ego=step.ego, intruders=step.intruders, crash=self._crash)
+        self.frame_setpoints_mps = setpoints
+        return SimStep(frame=frame, imu=imu, ego=ego, intruders=intruders, crash=self._crash)
 
     def warnings(self) -> dict[str, int]:
         """MuJoCo warning counters that are non-zero (name → count); empty when the run is clean."""

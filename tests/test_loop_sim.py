@@ -234,15 +234,16 @@ def test_pixel_to_ray_cam_inverts_the_projection():
 
 # ------------------------------------------------------------------------------------------------ commands
 def _spy_setpoints(sim: Simulation) -> list[np.ndarray]:
-    """Record the velocity set-point of every control tick (the controller still runs)."""
+    """Record the velocity set-point of every control tick (``Simulation.frame_setpoints_mps`` after each frame)."""
     seen: list[np.ndarray] = []
-    update = sim.controller.update
+    step_frame = sim.step_frame
 
-    def recording(velocity, quat, rates, command, **kw):
-        seen.append(np.array(command.velocity_mps))
-        return update(velocity, quat, rates, command, **kw)
+    def recording(*args, **kw):
+        out = step_frame(*args, **kw)
+        seen.extend(np.array(sim.frame_setpoints_mps))
+        return out
 
-    sim.controller.update = recording
+    sim.step_frame = recording
     return seen
 
 
