@@ -282,11 +282,19 @@ def imu_sample_into(k, st, t_s, g0, g1, g2, a0, a1, a2, n, out):  # pragma: no c
     out[6] = (a2 + st[5]) + k[3] * n[11]
 
 
+@njit(cache=True, nogil=True)
+def imu_block_into(k, st, t_s, gyro, accel, noise, out):  # pragma: no cover - numba
+    """``imu_sample_into`` for each row: times (n,), true gyro and accel (n, 3), deviates (n, 12); out (n, 7)."""
+    for i in range(t_s.shape[0]):
+        imu_sample_into(k, st, t_s[i], gyro[i, 0], gyro[i, 1], gyro[i, 2], accel[i, 0], accel[i, 1], accel[i, 2],
+                        noise[i], out[i])
+
+
 # --------------------------------------------------------------------------------------------- the tick loop
 # ints layout (Simulation fills it)
 I_QADR, I_VADR, I_ACT, I_GYRO, I_ACCEL, I_DIV_CONTROL, I_DIV_IMU, I_EGO_GEOM = 0, 1, 2, 6, 7, 8, 9, 10
-I_COMMANDED, I_WIND_GUST, I_WIND_TORQUE, I_WIND_STILL = 11, 12, 13, 14
-TICK_INTS = 15
+I_COMMANDED, I_WIND_GUST, I_WIND_TORQUE, I_WIND_STILL, I_IMU_ON = 11, 12, 13, 14, 15
+TICK_INTS = 16
 # floats layout
 F_PHYSICS_HZ, F_DRAG_QUAD, F_DRAG_LIN, F_GROUND_Z = 0, 1, 2, 3
 F_GUST_A, F_GUST_B, F_TORQUE_A, F_TORQUE_B, F_MEAN = 4, 5, 6, 7, 8
@@ -426,7 +434,7 @@ def run_ticks(step1, step2, m_ptr, d_ptr, qpos, qvel, xfrc, xmat, ctrl, sensorda
             continue
         # PHASE_STEP2
         _call_model_data(step2, m_ptr, d_ptr)
-        if tick % div_i == 0:
+        if ints[I_IMU_ON] and tick % div_i == 0:
             row = tick // div_i - imu_first
             imu_sample_into(imu_consts, imu_state, t_s, sensordata[gadr], sensordata[gadr + 1], sensordata[gadr + 2],
                             sensordata[aadr], sensordata[aadr + 1], sensordata[aadr + 2], imu_noise[row],

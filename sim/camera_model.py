@@ -54,6 +54,7 @@ quantisation and the GL bottom-up row flip, fused), all single-threaded, on reus
 
 from __future__ import annotations
 
+import functools
 import math
 from statistics import NormalDist
 
@@ -69,13 +70,17 @@ NORMAL_TABLE_BITS = 14
 MIN_MOTION_BLUR_PX = 0.25
 
 
+@functools.cache
 def _normal_table(bits: int = NORMAL_TABLE_BITS) -> np.ndarray:
-    """Inverse CDF of N(0, 1) at the 2**bits cell midpoints, rescaled to unit variance; float32 (2**bits,)."""
+    """Inverse CDF of N(0, 1) at the 2**bits cell midpoints, rescaled to unit variance; float32 (2**bits,),
+    read-only (computed once per process: every camera, and every ``reset``, shares it)."""
     n = 1 << bits
     dist = NormalDist()
     table = np.array([dist.inv_cdf((i + 0.5) / n) for i in range(n)], dtype=np.float64)
     table /= table.std()  # the truncated, discretised table has variance slightly below 1
-    return table.astype(np.float32)
+    out = table.astype(np.float32)
+    out.setflags(write=False)
+    return out
 
 
 #: splitmix64 constants (Steele, Lea & Flood 2014; the finaliser of Java's SplittableRandom).

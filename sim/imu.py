@@ -107,3 +107,21 @@ class ImuModel:
         K.imu_sample_into(self.consts, self.state, t, float(gyro[0]), float(gyro[1]), float(gyro[2]),
                           float(accel[0]), float(accel[1]), float(accel[2]), self._rng.standard_normal(12), out)
         return ImuSample(t_s=t, gyro_radps=out[1:4].copy(), accel_mps2=out[4:7].copy())
+
+    def sample_block(self, t_s: np.ndarray, true_gyro_radps: np.ndarray, true_accel_mps2: np.ndarray
+                     ) -> tuple[ImuSample, ...]:
+        """Readings at the times ``t_s`` (s, (n,), non-decreasing, not before the previous reading) of the true
+        values (n, 3) each: the same samples, from the same draws, as ``sample`` called row by row (the n × 12
+        deviates are drawn in one call)."""
+        t = np.ascontiguousarray(t_s, dtype=float)
+        gyro = np.ascontiguousarray(true_gyro_radps, dtype=float)
+        accel = np.ascontiguousarray(true_accel_mps2, dtype=float)
+        n = t.shape[0]
+        if t.ndim != 1 or gyro.shape != (n, 3) or accel.shape != (n, 3):
+            raise ValueError(f"ImuModel.sample_block: expected t_s (n,) and true values (n, 3), found {t.shape}, "
+                             f"{gyro.shape} and {accel.shape}")
+        if n and (np.any(np.diff(t) < 0) or t[0] < self.state[6]):
+            raise ValueError(f"ImuModel.sample_block: expected non-decreasing t_s from {float(self.state[6])!r} s")
+        out = np.empty((n, 7))
+        K.imu_block_into(self.consts, self.state, t, gyro, accel, self._rng.standard_normal((n, 12)), out)
+        return tuple(ImuSample(float(r[0]), r[1:4], r[4:7]) for r in out)

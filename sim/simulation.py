@@ -89,6 +89,21 @@ def _generator(ss: np.random.SeedSequence) -> np.random.Generator:
     return np.random.Generator(np.random.PCG64(ss))
 
 
+def _imu_samples(rows: np.ndarray) -> tuple[ImuSample, ...]:
+    """ImuSample objects of kernel output rows (n, 7): t, gyro (3), accel (3); the arrays are views of ``rows``.
+    Built without the dataclass ``__init__`` (values from this module's kernel: float, (3,) float64 arrays), which
+    costs several times more for the ~17 samples of every frame."""
+    new = object.__new__
+    gyro, accel = rows[:, 1:4], rows[:, 4:7]
+    out = []
+    for i, t in enumerate(rows[:, 0].tolist()):
+        s = new(ImuSample)
+        d = s.__dict__
+        d["t_s"], d["gyro_radps"], d["accel_mps2"] = t, gyro[i], accel[i]
+        out.append(s)
+    return tuple(out)
+
+
 _ZERO3 = np.zeros(3)
 _ZERO3.setflags(write=False)
 _NO_ROWS = np.zeros((1, K.NOMINAL_COLS))  # a stand-in table for inputs a frame does not read
@@ -104,7 +119,9 @@ class Simulation:
     ``seed``: the run seed (default ``scenario.seed``): IMU and camera noise, wind, the intruders' wandering, flock
     offsets and looks. The world seed (``scenario.world.seed``, default ``scenario.seed``) fixes terrain, sky and
     structures (``world_seed``). ``render=False``: physics-only frames: no renderer and no GL context is created,
-    ``gray`` is an empty (0, 0) array and the ground truth comes from geometry (``sim.camera``).
+    ``gray`` is an empty (0, 0) array and the ground truth comes from geometry (``sim.camera``). ``imu=False``: no
+    IMU readings are made (``SimStep.imu`` is empty); nothing else changes, since the IMU has its own random stream
+    and nothing in the simulation reads it (for a consumer that does not either, e.g. the loop on oracle boxes).
     ``reset(seed)`` restarts the run on the same compiled world (and the same GL context).
 
     Attributes (units): ``seed``, ``world_seed``; ``intrinsics`` (CameraIntrinsics); ``rotation_cam_from_body``
@@ -115,9 +132,10 @@ class Simulation:
     flew at each of the last ``step_frame``'s control ticks, in time order.
     """
 
-    def __init__(self, scenario: Scenario, *, seed: int | None = None, render: bool = True):
+    def __init__(self, scenario: Scenario, *, seed: int | None = None, render: bool = True, imu: bool = True):
         self.scenario = scenario
         self.render = bool(render)
+        self.imu = bool(imu)
         divs = check_rates(scenario)
         self._div_control = divs["timing.control_hz"]
         self._div_imu = divs["ego.imu.rate_hz"]
@@ -226,13 +244,14 @@ class Simulation:
         trimmed flight at t = 0, so the vehicle does not take off in between."""
         rate = self.scenario.ego.imu.rate_hz
         n = int(math.floor(duration_s * rate + 1e-9))
-        if n == 0:
+        if n == 0 or not self.imu:
             return []
         rot_world_from_body = np.empty(9)
         mujoco.mju_quat2Mat(rot_world_from_body, self.data.qpos[self._qadr + 3:self._qadr + 7])
         g = float(np.linalg.norm(self.model.opt.gravity))
         accel = rot_world_from_body.reshape(3, 3).T @ np.array([0.0, 0.0, g])
-        return [self._imu.sample(-k / rate, np.zeros(3), accel) for k in range(n, 0, -1)]
+        times = np.array([-k / rate for k in range(n, 0, -1)])
+        return list(self._imu.sample_block(times, np.zeros((n, 3)), np.tile(accel, (n, 1))))
 
     # ----------------------------------------------------------------------------------------------------------
     def _init_state(self) -> None:
@@ -371,6 +390,7 @@ class Simulation:
         ints[K.I_GYRO], ints[K.I_ACCEL] = self._gyro_adr, self._accel_adr
         ints[K.I_DIV_CONTROL], ints[K.I_DIV_IMU] = self._div_control, self._div_imu
         ints[K.I_EGO_GEOM] = self._ego_geom
+        ints[K.I_IMU_ON] = int(self.imu)
         fl = self._k_floats = np.zeros(K.TICK_FLOATS)
         fl[K.F_PHYSICS_HZ] = self.physics_hz
         fl[K.F_DRAG_QUAD], fl[K.F_DRAG_LIN] = _DRAG_QUAD_COEF, QUADROTOR.linear_drag_n_per_mps
@@ -474,7 +494,7 @@ class Simulation:
         per_step = self._wind.draws_per_step
         wind_noise = self._wind.rng.standard_normal((n_wind, per_step)) if n_wind > 0 and per_step else _NO_ROWS
         imu_first = -(-first // div_i)
-        n_imu = max(last_tick // div_i - imu_first + 1, 0)
+        n_imu = max(last_tick // div_i - imu_first + 1, 0) if self.imu else 0
         imu_noise = self._imu.rng.standard_normal((n_imu, 12))
         imu_out = np.empty((n_imu, 7))
         sp_first = -(-first // div_c)
@@ -488,7 +508,7 @@ class Simulation:
         frame = self._camera.capture(k, t_s, render=self.render)
         intruders = self.intruder_states(t_s)
         self._advance(last_tick + 1, K.PHASE_STEP1, *args)  # mj_step2, IMU
-        imu = tuple(ImuSample(float(r[0]), r[1:4], r[4:7]) for r in imu_out)
+        imu = _imu_samples(imu_out)
         if self._pending_imu:
             imu, self._pending_imu = tuple(self._pending_imu) + imu, []
         self._frame_index = k

@@ -73,3 +73,22 @@ def test_broad_phase_never_misses_a_contact_mujoco_reports():
             touching += ego_contact
             assert may or not ego_contact
         assert touching > 20  # the sample did hit things
+
+
+def test_imu_block_gives_the_samples_of_row_by_row_sampling():
+    from scenarios.schema import ImuConfig
+    from sim.imu import ImuModel
+
+    rng = np.random.default_rng(4)
+    t = np.cumsum(rng.uniform(0.001, 0.003, 40))
+    gyro, accel = rng.standard_normal((40, 3)), rng.standard_normal((40, 3)) + [0, 0, 9.81]
+    a = ImuModel(ImuConfig(), np.random.default_rng(9))
+    b = ImuModel(ImuConfig(), np.random.default_rng(9))
+    rows = [a.sample(t[i], gyro[i], accel[i]) for i in range(20)] + list(a.sample_block(t[20:], gyro[20:], accel[20:]))
+    ref = [b.sample(t[i], gyro[i], accel[i]) for i in range(40)]
+    for x, y in zip(rows, ref, strict=True):
+        assert x.t_s == y.t_s
+        np.testing.assert_array_equal(x.gyro_radps, y.gyro_radps)
+        np.testing.assert_array_equal(x.accel_mps2, y.accel_mps2)
+    with pytest.raises(ValueError, match="non-decreasing"):
+        a.sample_block(t[:3], gyro[:3], accel[:3])  # before the last reading

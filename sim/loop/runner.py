@@ -6,7 +6,8 @@ Per camera frame n:
 
 1. ``Simulation.step_frame(applied)`` flies to frame n with the command applied for this interval;
 2. the IMU samples since frame n−1 go into the ``EgoMotionEstimator`` (two EKFs), which gives the frame's
-   ``FrameMotion`` (skipped for the oracle detector, which reads the ground truth);
+   ``FrameMotion`` (skipped for the oracle detector, which reads the ground truth: its simulator makes no IMU
+   readings, ``Simulation(imu=False)``, so its frames' ``step.imu`` is empty);
 3. the detector (any registered name) turns the frame into ``Detections``;
 4. the attitude estimate (the truth with ``AttitudeNoise``: what a flight controller's attitude filter knows)
    stabilises the boxes into tracks (``Tracker``);
@@ -35,7 +36,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from detector.base import make_detector
 from detector.egomotion import EgoMotionEstimator
@@ -168,9 +168,10 @@ class LoopRunner:
         self.config = config or LoopConfig()
         self.scenario = override_duration(scenario, seconds)
         self.detector = make_detector(self.config.detector, **dict(self.config.detector_params))
-        self.sim = Simulation(self.scenario, seed=seed, render=self.config.renders)
-        self.frame_callbacks = tuple(frame_callbacks)
         self._uses_motion = not getattr(self.detector, "is_oracle", False)
+        # the IMU feeds only the ego-motion estimate: a loop on oracle boxes asks the simulator for none
+        self.sim = Simulation(self.scenario, seed=seed, render=self.config.renders, imu=self._uses_motion)
+        self.frame_callbacks = tuple(frame_callbacks)
         self._estimator = EgoMotionEstimator(self.sim.intrinsics, self.sim.rotation_cam_from_body)
         self._tracker = Tracker(self.sim.intrinsics, self.sim.rotation_cam_from_body, self.sim.camera_period_s,
                                 self.config.tracker)
@@ -224,7 +225,10 @@ class LoopRunner:
         if decision is not None and not isinstance(decision, VelocityCommand):
             raise TypeError(f"LoopRunner.step: decision: expected VelocityCommand or None, found "
                             f"{type(decision).__name__}")
-        frame = dataclasses.replace(self._pending, decision=decision, alert=alert)
+        p = self._pending
+        frame = LoopFrame(step=p.step, motion=p.motion, detections=p.detections, tracks=p.tracks,
+                          ego_estimate=p.ego_estimate, mission=p.mission, decision=decision, applied=p.applied,
+                          alert=alert)
         self._complete(frame)
         if frame.step.frame.index >= self.sim.n_frames - 1 or frame.step.crash is not None:
             self._done = True
@@ -302,8 +306,8 @@ class LoopRunner:
         self._detector_s += time.perf_counter() - t0
         noise = self.config.attitude_noise
         rotvec = self._attitude_bias_rad + self._rng.normal(0.0, math.radians(noise.sigma_deg), 3)
-        quat = quat_mul(step.ego.quat_wxyz, Rotation.from_rotvec(rotvec).as_quat(scalar_first=True))  # body frame
-        estimate = EgoEstimate(t_s, step.ego.position_m, step.ego.velocity_mps, quat / np.linalg.norm(quat))
+        quat = quat_mul(step.ego.quat_wxyz, _quat_from_rotvec(rotvec))  # the error in the body frame
+        estimate = EgoEstimate(t_s, step.ego.position_m, step.ego.velocity_mps, quat / math.sqrt(quat.dot(quat)))
         tracks = self._tracker.update(t_s, detections.boxes, estimate.quat_wxyz)
         return LoopFrame(step=step, motion=motion, detections=detections, tracks=tracks, ego_estimate=estimate,
                          mission=self.sim.mission(t_s), decision=None, applied=applied, alert=None)
@@ -323,6 +327,20 @@ class LoopRunner:
         for callback in self.frame_callbacks:
             callback(frame)
         self._trace.append(frame.without_images())
+
+
+def _quat_from_rotvec(rotvec: np.ndarray) -> np.ndarray:
+    """Unit quaternion (w, x, y, z), (4,), of the rotation vector ``rotvec`` (rad, (3,)): angle θ = |rotvec|,
+    q = (cos θ/2, sin(θ/2)/θ · rotvec), with the Taylor series of sin(θ/2)/θ below θ = 1e-3 rad (the formula and
+    branch of scipy's ``Rotation.from_rotvec``, without its per-call overhead)."""
+    r0, r1, r2 = float(rotvec[0]), float(rotvec[1]), float(rotvec[2])
+    angle = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+    if angle <= 1e-3:
+        a2 = angle * angle
+        scale = 0.5 - a2 / 48 + a2 * a2 / 3840
+    else:
+        scale = math.sin(angle / 2) / angle
+    return np.array([math.cos(angle / 2), scale * r0, scale * r1, scale * r2])
 
 
 def _plain(value: object) -> object:
