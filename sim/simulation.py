@@ -104,8 +104,6 @@ def _imu_samples(rows: np.ndarray) -> tuple[ImuSample, ...]:
     return tuple(out)
 
 
-_ZERO3 = np.zeros(3)
-_ZERO3.setflags(write=False)
 _NO_ROWS = np.zeros((1, K.NOMINAL_COLS))  # a stand-in table for inputs a frame does not read
 
 # Airframe drag F = -(½ρ·CdA·|v| + k_lin)·v (QuadrotorParams.drag_force_n), evaluated per physics tick inline with the
@@ -279,22 +277,22 @@ class Simulation:
             d.mocap_quat[body.mocap_id] = q
         self.world.parts.apply(d.qpos, d.qvel, t_s)
 
-    def _nominal_reference(self, t_s: float) -> np.ndarray:
+    def _nominal_reference(self, t_s: float) -> list[float]:
         """The mission path's reference at a control tick, one ``nominal`` row of ``sim._flight_kernels.run_ticks``:
         position (3), velocity (3), reference acceleration (3), yaw, yaw rate."""
-        p_nom, v_nom = self.world.nominal.state(t_s)
+        nom = self.world.nominal
+        p_nom, v_nom = nom.state(t_s)
         # Reference acceleration: the nominal velocity's central difference over ±ACCEL_FF_HALF_WINDOW_S. The nominal
         # path changes velocity in steps; this spreads each step over a short window, so the vehicle starts to
         # accelerate a little before it and lags the path less.
-        nom = self.world.nominal
         h = ACCEL_FF_HALF_WINDOW_S
         t_lo = max(t_s - h, 0.0)
         if nom.segment_index(t_s + h) == nom.segment_index(t_lo):
-            a_ff = _ZERO3  # one set-point over the window: v − v = 0 exactly, so the same bits as the difference
+            a_ff = [0.0, 0.0, 0.0]  # one set-point over the window: v − v = 0 exactly, the same bits as the difference
         else:
-            a_ff = (nom.state(t_s + h)[1] - nom.state(t_lo)[1]) / (t_s + h - t_lo)
-        yaw_nom, rate_nom = self.world.nominal.yaw(t_s)
-        return np.concatenate([p_nom, v_nom, a_ff, [yaw_nom, rate_nom]])
+            a_ff = ((nom.state(t_s + h)[1] - nom.state(t_lo)[1]) / (t_s + h - t_lo)).tolist()
+        yaw_nom, rate_nom = nom.yaw(t_s)
+        return p_nom.tolist() + v_nom.tolist() + a_ff + [yaw_nom, rate_nom]
 
     def _nominal_table(self, last_tick: int) -> np.ndarray:
         """Rows of ``_nominal_reference`` for control ticks 0, div, 2·div, ... up to ``last_tick`` at least; the
@@ -306,7 +304,7 @@ class Simulation:
             per_s = int(round(self.scenario.timing.control_hz))
             n = max(need, rows.shape[0] + per_s)
             new = [self._nominal_reference(k * self._div_control / self.physics_hz) for k in range(rows.shape[0], n)]
-            rows = self._nominal_rows = np.vstack([rows, np.array(new).reshape(-1, K.NOMINAL_COLS)])
+            rows = self._nominal_rows = np.vstack([rows, np.array(new, float).reshape(-1, K.NOMINAL_COLS)])
         return rows
 
     def _ego_state(self, t_s: float) -> EgoState:
