@@ -1,7 +1,7 @@
 """Build the verilated core + C++ harness + pybind11 binding on first use, into a content-addressed cache.
 
 Cache: ``$UAVTB_CACHE_DIR`` or ``~/.cache/uavtb/rtl``, one folder per key = hash of (the RTL and harness sources,
-the core parameters, tracing on/off, the Verilator and compiler versions, the Python ABI). A change of any of them
+the core parameters, the Verilog defines, tracing off/VCD/FST, the Verilator and compiler versions, the Python ABI). A change of any of them
 gives a new key and a rebuild. Two processes building the same key at once are safe: a file lock serialises them
 and each build runs in a temporary folder that is renamed into place atomically.
 
@@ -22,6 +22,7 @@ import hashlib
 import importlib.util
 import math
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -42,12 +43,18 @@ MAX_W, MAX_H = 1280, 720
 # seconds a build is expected to take before one was timed in this cache: a few minutes on a 2-core machine
 DEFAULT_BUILD_ESTIMATE_S = 300.0
 _LAST_BUILD_FILE = "last_build_s.txt"
+TRACE_FORMATS = ("vcd", "fst")
+# a Verilog define: NAME or NAME=VALUE, NAME a Verilog identifier, VALUE without blanks or '+' (verilator's +define+)
+_DEFINE_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_$]*(=[^\s+]+)?")
 
 
 @dataclass(frozen=True)
 class CoreConfig:
     """Compile-time parameters of the core: frame width and height (pixels, 4..1280 × 4..720), K Gaussians (1..8),
-    median window (odd), label and edge-list address bits of the boundary finder, VCD tracing compiled in."""
+    median window (odd), label and edge-list address bits of the boundary finder, tracing compiled in (``trace``,
+    in ``trace_format`` "vcd" or "fst": Verilator's ``--trace`` or ``--trace-fst``), and Verilog ``defines``
+    (``NAME`` or ``NAME=VALUE``, passed as ``+define+``; e.g. ``UAVTB_FAULT_MEAN_TRUNCATE``, the deliberate
+    rounding fault of bg_mean_calculator.v). Every field enters the cache key."""
 
     width: int
     height: int
@@ -56,8 +63,16 @@ class CoreConfig:
     label_bits: int = 12
     edge_bits: int = 12
     trace: bool = False
+    trace_format: str = "vcd"
+    defines: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
+        if not (isinstance(self.defines, tuple) and all(isinstance(d, str) and _DEFINE_RE.fullmatch(d)
+                                                        for d in self.defines)):
+            raise ValueError(f"CoreConfig: expected defines as a tuple of NAME or NAME=VALUE strings, found "
+                             f"{self.defines!r}")
+        if self.trace_format not in TRACE_FORMATS:
+            raise ValueError(f"CoreConfig: expected trace_format in {TRACE_FORMATS}, found {self.trace_format!r}")
         checks = [
             (4 <= self.width <= MAX_W, f"width in 4..{MAX_W}"),
             (4 <= self.height <= MAX_H, f"height in 4..{MAX_H}"),
@@ -157,7 +172,10 @@ def cache_key(cfg: CoreConfig, rtl_dir: Path = RTL_DIR, csrc_dir: Path = CSRC_DI
     for p in rtl_sources(rtl_dir) + sorted(csrc_dir.glob("*.cpp")) + [Path(__file__)]:
         h.update(p.name.encode())
         h.update(p.read_bytes())
-    h.update(repr(sorted(asdict(cfg).items())).encode())
+    fields = asdict(cfg)
+    if not cfg.trace:
+        del fields["trace_format"]  # without tracing the format selects nothing: one build
+    h.update(repr(sorted(fields.items())).encode())
     h.update(tool_versions().encode())
     return h.hexdigest()[:20]
 
@@ -188,7 +206,8 @@ def _build_into(out: Path, cfg: CoreConfig, modname: str, rtl_dir: Path, csrc_di
             "-Wno-fatal", "-CFLAGS", f"-fPIC {opt} -std=c++20", "-MAKEFLAGS", "OPT_FAST=-O2 OPT_SLOW=-O1 OPT_GLOBAL=-O2",
             f"-I{rtl_dir}", *cfg.verilog_params()]
     if cfg.trace:
-        vcmd += ["--trace"]
+        vcmd += ["--trace-fst" if cfg.trace_format == "fst" else "--trace"]
+    vcmd += [f"+define+{d}" for d in cfg.defines]
     vcmd += srcs
     _run(vcmd, out, env, "verilator", log)
     import pybind11
@@ -196,13 +215,17 @@ def _build_into(out: Path, cfg: CoreConfig, modname: str, rtl_dir: Path, csrc_di
     so = out / f"{modname}{suffix}"
     defs = [f"-DUAVTB_W={cfg.width}", f"-DUAVTB_H={cfg.height}", f"-DUAVTB_K={cfg.k}", f"-DUAVTB_PIXW={cfg.pixw}",
             f"-DUAVTB_MODNAME={modname}"]
+    libs = []
     if cfg.trace:
         defs.append("-DUAVTB_TRACE")
+        if cfg.trace_format == "fst":
+            defs.append("-DUAVTB_TRACE_FST")
+            libs.append("-lz")  # Verilator's FST writer compresses with zlib
     ccmd = [_cxx(), *opt.split(), "-std=c++20", "-fPIC", "-shared", "-fvisibility=hidden", *defs,
             f"-I{obj}", f"-I{root / 'include'}", f"-I{root / 'include' / 'vltstd'}",
             f"-I{pybind11.get_include()}", f"-I{sysconfig.get_paths()['include']}",
             str(csrc_dir / "harness.cpp"), str(obj / "Vuavmod_core__ALL.a"), str(obj / "libverilated.a"),
-            "-pthread", "-o", str(so)]
+            *libs, "-pthread", "-o", str(so)]
     _run(ccmd, out, env, "C++ compile of the harness", log)
     (out / "build.log").write_text("\n".join(log))
     (out / "module.txt").write_text(f"{modname}{suffix}\n")

@@ -84,16 +84,17 @@ class RtlDetector:
     "carry" (``sw-carry``: the interpolator bypass bit set, integer shifts, remainder carried by the driver);
     ``label_bits``/``edge_bits`` size the boundary finder's tables (2^bits labels/edges per frame; default from
     the frame size, rtl_bridge.build.default_table_bits);
-    ``trace_frames``: frame numbers (0 = first after reset) to record to ``trace_dir`` as VCD (this selects a
-    separate cached build with tracing compiled in). ``input_gap_rate``: share of cycles on which the harness holds
+    ``trace_frames``: frame numbers (0 = first after reset) to record to ``trace_dir`` as VCD, or FST with
+    ``trace_format="fst"`` (this selects a separate cached build with tracing compiled in). ``defines``: Verilog
+    defines of the build (rtl_bridge.build.CoreConfig.defines, e.g. a deliberate fault; a separate cached build). ``input_gap_rate``: share of cycles on which the harness holds
     pix_valid low (exercises the handshake; the results do not change, the cycle count does).
     ``process(frame, motion)`` → Detections (mask (H, W) bool, sorted boxes, stats.cycles = clocks of the frame).
     """
 
     def __init__(self, params: GmmParams | None = None, *, mode: str = "interpolate", label_bits: int | None = None,
                  edge_bits: int | None = None, trace_frames: tuple[int, ...] | list[int] = (),
-                 trace_dir: str | Path | None = None, input_gap_rate: float = 0.0, name: str | None = None,
-                 **param_kwargs):
+                 trace_dir: str | Path | None = None, trace_format: str = "vcd", defines: tuple[str, ...] = (),
+                 input_gap_rate: float = 0.0, name: str | None = None, **param_kwargs):
         if params is not None and param_kwargs:
             raise ValueError(f"RtlDetector: expected params or keyword parameters, found both ({sorted(param_kwargs)})")
         self.params = params if params is not None else GmmParams.from_kwargs(**param_kwargs)
@@ -108,6 +109,9 @@ class RtlDetector:
         self.edge_bits = edge_bits
         self.trace_frames = frozenset(int(i) for i in trace_frames)
         self.trace_dir = Path(trace_dir) if trace_dir is not None else Path("results") / "rtl_traces"
+        self.trace_format = trace_format
+        self.defines = tuple(defines)
+        CoreConfig(4, 4, trace=bool(self.trace_frames), trace_format=trace_format, defines=self.defines)  # checks
         self._core: RtlCore | None = None
         self._shape: tuple[int, int] | None = None
         self._frame_no = 0
@@ -127,7 +131,8 @@ class RtlDetector:
             tb = default_table_bits(w, h)
             cfg = CoreConfig(width=w, height=h, k=self.params.k, median_window=self.params.median_window,
                              label_bits=self.label_bits or tb, edge_bits=self.edge_bits or tb,
-                             trace=bool(self.trace_frames))
+                             trace=bool(self.trace_frames), trace_format=self.trace_format,
+                             defines=self.defines)
             self._core = RtlCore(cfg, self.regs)
             self._shape = shape
         return self._core
@@ -142,7 +147,7 @@ class RtlDetector:
         tracing = self._frame_no in self.trace_frames
         if tracing:
             self.trace_dir.mkdir(parents=True, exist_ok=True)
-            path = self.trace_dir / f"{self.name}_frame{self._frame_no:05d}.vcd"
+            path = self.trace_dir / f"{self.name}_frame{self._frame_no:05d}.{self.trace_format}"
             core.trace_open(path)
             self.trace_files.append(path)
         try:

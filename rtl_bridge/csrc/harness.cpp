@@ -4,7 +4,8 @@
 // half a period away from the rising edge. The whole frame loop (pixel stream, external GMM memory, mask and box
 // collection) runs here, in C++. The external memory is modelled as a synchronous SRAM with one read and one write
 // port and a read latency of one cycle (mem_rd_data is driven in the cycle after mem_rd_en), two banks of W*H words
-// of 48*K bits. Tracing (VCD) is compiled in only when UAVTB_TRACE is defined (a separate cached build).
+// of 48*K bits. Tracing is compiled in only when UAVTB_TRACE is defined (a separate cached build): VCD, or FST when
+// UAVTB_TRACE_FST is defined too (verilator --trace-fst).
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 
@@ -18,7 +19,13 @@
 #include "Vuavmod_core.h"
 #include "verilated.h"
 #ifdef UAVTB_TRACE
+#ifdef UAVTB_TRACE_FST
+#include "verilated_fst_c.h"
+using TraceFile = VerilatedFstC;
+#else
 #include "verilated_vcd_c.h"
+using TraceFile = VerilatedVcdC;
+#endif
 #endif
 
 #ifndef UAVTB_MODNAME
@@ -213,7 +220,7 @@ public:
         check_open();
 #ifdef UAVTB_TRACE
         trace_close();
-        tfp_ = std::make_unique<VerilatedVcdC>();
+        tfp_ = std::make_unique<TraceFile>();
         top_->trace(tfp_.get(), 99);
         tfp_->open(path.c_str());
 #else
@@ -272,7 +279,7 @@ private:
     std::unique_ptr<VerilatedContext> ctx_;
     std::unique_ptr<Vuavmod_core> top_;
 #ifdef UAVTB_TRACE
-    std::unique_ptr<VerilatedVcdC> tfp_;
+    std::unique_ptr<TraceFile> tfp_;
 #endif
     std::vector<uint32_t> mem_;
     std::vector<uint32_t> pending_;
