@@ -11,8 +11,9 @@ Per camera frame n:
 4. the attitude estimate (the truth with ``AttitudeNoise``: what a flight controller's attitude filter knows)
    stabilises the boxes into tracks (``Tracker``);
 5. the policy decides (``PolicyObservation`` → ``VelocityCommand`` or None for the mission path) and the decision
-   joins a queue of ``latency_frames``: with latency K, the decision made at frame n is flown from frame n+K
-   to n+K+1 (K = 0: over the very next interval, the least a frame-by-frame loop can do);
+   joins a queue of K = ``LoopConfig.delay_frames`` frames (``latency_frames`` plus ``latency_s`` rounded to
+   whole frames): the decision made at frame n is flown from frame n+K to n+K+1 (K = 0: over the very next
+   interval, the least a frame-by-frame loop can do);
 6. the DAA monitor scores the frame from the true states.
 
 A run is a pure function of the scenario, the run seed, the detector and policy parameters and the code: the same
@@ -75,7 +76,10 @@ class LoopConfig:
     ``detector``: a registered detector name (``detector.base.detector_names()``), with ``detector_params``.
     ``policy``: ``none``, ``baseline`` or ``oracle`` (``sim.loop.policies``) with ``policy_params``; the Gymnasium
     env drives the loop itself and leaves it unused. ``latency_frames``: frames between a decision and the interval
-    it is flown in (module docstring). ``render``: None renders unless the detector is the oracle (which reads
+    it is flown in (module docstring). ``latency_s``: a further command delay in seconds (a detector's processing
+    latency), applied at frame resolution: rounded half up to whole camera periods and added to
+    ``latency_frames`` (``delay_frames``), so the delay flown is within half a frame of the one asked for.
+    ``render``: None renders unless the detector is the oracle (which reads
     the geometric ground truth of a physics-only frame).
     """
 
@@ -84,6 +88,7 @@ class LoopConfig:
     policy: str = "baseline"
     policy_params: Mapping[str, object] = field(default_factory=dict)
     latency_frames: int = 0
+    latency_s: float = 0.0
     render: bool | None = None
     attitude_noise: AttitudeNoise = AttitudeNoise()
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
@@ -94,6 +99,13 @@ class LoopConfig:
                 and 0 <= self.latency_frames <= 300):
             raise ValueError(f"latency_frames: expected an integer number of frames in 0..300, found "
                              f"{self.latency_frames!r}")
+        if not (isinstance(self.latency_s, (int, float)) and not isinstance(self.latency_s, bool)
+                and 0.0 <= self.latency_s <= 10.0):
+            raise ValueError(f"latency_s: expected a command delay in 0..10 s, found {self.latency_s!r}")
+
+    def delay_frames(self, camera_period_s: float) -> int:
+        """The command delay flown, in whole frames: ``latency_frames`` + ``latency_s`` / period rounded half up."""
+        return self.latency_frames + math.floor(self.latency_s / camera_period_s + 0.5)
 
     @property
     def renders(self) -> bool:
@@ -206,7 +218,7 @@ class LoopRunner:
         self._rng = np.random.Generator(np.random.PCG64(ss))
         noise = self.config.attitude_noise
         self._attitude_bias_rad = self._rng.normal(0.0, math.radians(noise.bias_sigma_deg), 3)
-        self._queue: deque[VelocityCommand | None] = deque([None] * self.config.latency_frames)
+        self._queue: deque[VelocityCommand | None] = deque([None] * self.config.delay_frames(self.sim.camera_period_s))
         self._applied: VelocityCommand | None = None
         self._trace = []
         self._detector_s = 0.0
@@ -259,7 +271,7 @@ class LoopRunner:
             scenario=self.scenario.name, scenario_hash=scenario_hash(self.scenario), run_seed=int(self.sim.seed),
             world_seed=int(self.sim.world_seed), detector=self.config.detector, detector_params=det_params,
             policy=pol_name, policy_params={k: _plain(v) for k, v in pol_params.items()},
-            latency_frames=self.config.latency_frames, package_version=version, git_revision=rev,
+            latency_frames=self.config.delay_frames(self.sim.camera_period_s), package_version=version, git_revision=rev,
         )  # fmt: skip
 
     # ------------------------------------------------------------------ whole runs
