@@ -192,7 +192,23 @@ def _run(cmd: list[str], cwd: Path, env: dict[str, str], what: str, log: list[st
         raise RtlBuildError(f"RTL build: {what} failed (exit {r.returncode})", "\n".join(log))
 
 
+def _check_fst_headers() -> None:
+    """Verilator's FST writer includes lz4.h and zlib.h: fail before a build that would need them, naming the fix."""
+    try:
+        r = subprocess.run([_cxx(), "-E", "-x", "c++", "-"], input="#include <lz4.h>\n#include <zlib.h>\n",
+                           capture_output=True, text=True, timeout=60)
+        ok = r.returncode == 0
+    except (OSError, subprocess.SubprocessError):
+        ok = False
+    if not ok:
+        raise DependencyMissing("RTL build: FST tracing: expected the lz4 and zlib headers (Verilator's FST writer "
+                                "includes lz4.h and zlib.h), found none; fix: `apt-get install liblz4-dev "
+                                "zlib1g-dev`, or trace as VCD (trace_format='vcd')")
+
+
 def _build_into(out: Path, cfg: CoreConfig, modname: str, rtl_dir: Path, csrc_dir: Path) -> None:
+    if cfg.trace and cfg.trace_format == "fst":
+        _check_fst_headers()
     env = _tool_env()
     root = Path(env["VERILATOR_ROOT"])
     opt = cxx_opt()
@@ -220,7 +236,7 @@ def _build_into(out: Path, cfg: CoreConfig, modname: str, rtl_dir: Path, csrc_di
         defs.append("-DUAVTB_TRACE")
         if cfg.trace_format == "fst":
             defs.append("-DUAVTB_TRACE_FST")
-            libs.append("-lz")  # Verilator's FST writer compresses with zlib
+            libs += ["-llz4", "-lz"]  # Verilator's FST writer compresses with lz4 and zlib
     ccmd = [_cxx(), *opt.split(), "-std=c++20", "-fPIC", "-shared", "-fvisibility=hidden", *defs,
             f"-I{obj}", f"-I{root / 'include'}", f"-I{root / 'include' / 'vltstd'}",
             f"-I{pybind11.get_include()}", f"-I{sysconfig.get_paths()['include']}",

@@ -167,11 +167,11 @@ def test_float_vs_fixed_small_frames(tmp_path):
 @pytest.mark.render
 @pytest.mark.rtl
 @pytest.mark.slow
-def test_rtl_matches_fixed_and_traces_fst(tmp_path):
+def test_rtl_matches_fixed_and_traces_frames(tmp_path):
     """fixed and rtl in the closed loop at 64x48: bit-identical masks, boxes, commands and metrics on every frame,
-    the RTL's cycles give its latency, and --trace-frames writes the FST waveforms (a separate cached build)."""
+    the RTL's cycles give its latency, and --trace-frames writes the VCD waveforms (a separate cached build)."""
     sc = small("cc_crossing_uav")
-    cfg = CompareConfig(detectors=("fixed", "rtl"), seconds=2.0, trace_frames=(3, 4), trace_format="fst")
+    cfg = CompareConfig(detectors=("fixed", "rtl"), seconds=2.0, trace_frames=(3, 4), trace_format="vcd")
     case = compare_case(sc, None, cfg, tmp_path, progress=False)
     (p,) = case.pairs
     assert p.kind is PairKind.BIT_EXACT and p.identical and p.diff_px.sum() == 0, p.to_json()
@@ -180,7 +180,7 @@ def test_rtl_matches_fixed_and_traces_fst(tmp_path):
     assert 64 * 48 <= med <= mx  # at least one clock per pixel
     assert rtl.latency.source == "cycles" and case.runs["fixed"].latency.latency_s == rtl.latency.latency_s
     assert math.isclose(rtl.latency.latency_s * 170e6, int(rtl.latency.detail.split(" cycles")[0].split()[-1]))
-    assert [f.name for f in rtl.trace_files] == ["rtl_frame00003.fst", "rtl_frame00004.fst"]
+    assert [f.name for f in rtl.trace_files] == ["rtl_frame00003.vcd", "rtl_frame00004.vcd"]
     assert all(f.stat().st_size > 1000 for f in rtl.trace_files)
 
 

@@ -110,7 +110,8 @@ def add_commands(sub) -> None:
                    help="Verilog defines of the RTL detectors' build (a variant under test)")
     p.add_argument("--trace-frames", type=_frame_range, default=None, metavar="A:B",
                    help="record frames A..B of every RTL run as a waveform (a separate cached build)")
-    p.add_argument("--trace-format", choices=("vcd", "fst"), default="fst", help="waveform format (default fst)")
+    p.add_argument("--trace-format", choices=("vcd", "fst"), default="vcd",
+                   help="waveform format (default vcd; fst needs the lz4 and zlib headers)")
     p.add_argument("--seconds", type=_positive_float, default=None, metavar="S", help="fly only the first S seconds")
     p.add_argument("--no-attribution", action="store_true",
                    help="skip the open-loop replays that attribute float/fixed differences")
