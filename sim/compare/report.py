@@ -19,6 +19,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from sim.compare.core import (
+    RTL_MODE,
     Attribution,
     CaseResult,
     CompareConfig,
@@ -307,11 +308,13 @@ def pair_words(case: CaseResult, p: PairDiff, attributions: Sequence[Attribution
                     f"{p.n_frames} frames, the same commands, identical metrics (outcome {p.outcome_a}).")
         k = p.first_mask_diff
         px = int(p.diff_px[k]) if k is not None else 0
+        first = next(x for x in (k, p.first_box_diff, p.divergence, p.first_input_diff, 0) if x is not None)
         return (f"**{p.a} and {p.b} DIFFER** (they must be bit-identical: the RTL no longer matches its golden "
                 f"model): first differing mask at frame {_t(case, k)} with {px} pixels, "
                 f"{p.diff_px_same_input} pixels over {p.frames_differing_same_input} frames with the same input; "
                 f"first box difference at frame {_t(case, p.first_box_diff)}; the loops diverge at frame "
-                f"{_t(case, p.divergence)}; outcomes {p.outcome_a} / {p.outcome_b}.")
+                f"{_t(case, p.divergence)}; outcomes {p.outcome_a} / {p.outcome_b}. `--trace-frames {first}:{first}` "
+                f"records the RTL's waveform of the first differing frame.")
     text = (f"**{p.a} vs {p.b}**: on the {p.same_input_frames} frames both were fed the same image, mean mask IoU "
             f"{p.mean_iou_same_input:.4f} (min {p.min_iou_same_input:.4f}), {p.diff_px_same_input} differing "
             f"pixels in {p.frames_differing_same_input} frames; first box difference at frame "
@@ -325,6 +328,8 @@ def pair_words(case: CaseResult, p: PairDiff, attributions: Sequence[Attribution
                  f"{p.b} at {_t(case, fb)})")
     text += (f"; outcomes {p.outcome_a} / {p.outcome_b}" + (" (the same)" if p.outcome_a == p.outcome_b
                                                             else " (**the outcome changes**)") + ".")
+    if p.divergence is not None and (p.a in RTL_MODE or p.b in RTL_MODE):
+        text += f" `--trace-frames {p.divergence}:{p.divergence}` records the RTL's waveform of that frame."
     if ra.latency.delay_frames != rb.latency.delay_frames:
         text += (f" The two also fly different command delays ({p.a} {ra.latency.delay_frames} frames, {p.b} "
                  f"{rb.latency.delay_frames}): part of a flight difference is the latency, not the masks.")
