@@ -191,7 +191,7 @@ def test_broken_rtl_rounding_is_caught(tmp_path):
     """The RTL built with one rounding changed (bg_mean_calculator.v truncates, UAVTB_FAULT_MEAN_TRUNCATE) no
     longer matches its golden model: the comparison names the first differing frame and its pixel count."""
     sc = small("cc_crossing_uav")
-    cfg = CompareConfig(detectors=("fixed", "rtl"), seconds=3.0, rtl_defines=(FAULT,))
+    cfg = CompareConfig(detectors=("fixed", "rtl"), seconds=3.0, rtl_defines=(FAULT,), latency=LatencyMode.NONE)
     case = compare_case(sc, None, cfg, tmp_path, progress=False)
     (p,) = case.pairs
     assert not p.identical and p.first_mask_diff is not None and p.diff_px[p.first_mask_diff] > 0
