@@ -189,9 +189,15 @@ def test_rtl_matches_fixed_and_traces_frames(tmp_path):
 @pytest.mark.slow
 def test_broken_rtl_rounding_is_caught(tmp_path):
     """The RTL built with one rounding changed (bg_mean_calculator.v truncates, UAVTB_FAULT_MEAN_TRUNCATE) no
-    longer matches its golden model: the comparison names the first differing frame and its pixel count."""
+    longer matches its golden model: the comparison names the first differing frame and its pixel count.
+
+    The truncation biases each mean update by at most 1/256 gray level; at the default threshold T = 35 that flipped
+    no mask pixel in 3 s at 64x48, nor at T = 5 (measured), so both detectors run with T = 2, where the noise puts
+    pixels close enough to the threshold for the bias to show."""
     sc = small("cc_crossing_uav")
-    cfg = CompareConfig(detectors=("fixed", "rtl"), seconds=3.0, rtl_defines=(FAULT,), latency=LatencyMode.NONE)
+    params = {"fixed": {"t": 2.0}, "rtl": {"t": 2.0}}
+    cfg = CompareConfig(detectors=("fixed", "rtl"), seconds=4.0, rtl_defines=(FAULT,), latency=LatencyMode.NONE,
+                        detector_params=params)
     case = compare_case(sc, None, cfg, tmp_path, progress=False)
     (p,) = case.pairs
     assert not p.identical and p.first_mask_diff is not None and p.diff_px[p.first_mask_diff] > 0

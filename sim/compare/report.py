@@ -57,16 +57,17 @@ def _command_words(frame) -> str:
 
 
 def save_pair_images(pair: PairDiff, ra: RunRecord, rb: RunRecord, out_dir: Path) -> tuple[Path, ...]:
-    """PNGs of the frames before, at and after the pair's first divergence (a different decision), or of its first
-    mask difference when the loops never diverge: per frame, A's and B's image with its mask (red) and boxes
-    (green), and the pixels set in one mask only (white; the panel says so when the two were fed different
-    images). Returns the paths (none when the two runs agree throughout)."""
-    event = pair.divergence if pair.divergence is not None else pair.first_mask_diff
-    if event is None:
+    """PNGs of the frames before, at and after the pair's first mask difference and its first divergence (a
+    different decision): per frame, A's and B's image with its mask (red) and boxes (green), and the pixels set in
+    one mask only (white; the panel says so when the two were fed different images). Returns the paths (none when
+    the two runs agree throughout)."""
+    events = sorted({e for e in (pair.first_mask_diff, pair.divergence) if e is not None})
+    frames = sorted({i for e in events for i in range(max(0, e - 1), min(pair.n_frames, e + 2))})
+    if not frames:
         return ()
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
-    for i in range(max(0, event - 1), min(pair.n_frames, event + 2)):
+    for i in frames:
         ma, mb = ra.mask(i), rb.mask(i)
         fa, fb = ra.trace[i], rb.trace[i]
         xor = ma ^ mb
@@ -430,7 +431,7 @@ def write_report(cases: Sequence[CaseResult], config: CompareConfig, out: Path, 
         md += [f"![differing pixels]({rel['diff_pixels'].as_posix()})", "",
                f"![separation]({rel['separation'].as_posix()})", "", f"![alerts]({rel['alerts'].as_posix()})", ""]
         for label, paths in case.images.items():
-            md += [f"Frames around the first divergence of {label}:", ""]
+            md += [f"Frames around the first mask difference and the first divergence of {label}:", ""]
             md += [f"![{p.name}]({p.relative_to(out).as_posix()})" for p in paths] + [""]
         traces = [p for r in case.runs.values() for p in r.trace_files]
         if traces:
