@@ -191,9 +191,9 @@ def test_broken_rtl_rounding_is_caught(tmp_path):
     """The RTL built with one rounding changed (bg_mean_calculator.v truncates, UAVTB_FAULT_MEAN_TRUNCATE) no
     longer matches its golden model: the comparison names the first differing frame and its pixel count.
 
-    The truncation biases each mean update by at most 1/256 gray level; at the default threshold T = 35 that flipped
-    no mask pixel in 3 s at 64x48 (nor at T = 5 on synthetic frames), so both detectors run with T = 2, where the noise puts
-    pixels close enough to the threshold for the bias to show."""
+    The truncation biases each mean update by at most 1/256 gray level; at the default threshold T = 35 that
+    flipped no mask pixel in 3 s at 64x48 (nor at T = 5 on synthetic frames), so both detectors run with T = 2,
+    where the noise puts pixels close enough to the threshold for the bias to show."""
     sc = small("cc_crossing_uav")
     params = {"fixed": {"t": 2.0}, "rtl": {"t": 2.0}}
     cfg = CompareConfig(detectors=("fixed", "rtl"), seconds=4.0, rtl_defines=(FAULT,), latency=LatencyMode.NONE,
