@@ -122,13 +122,13 @@ def plot_alerts(case: CaseResult, path: Path) -> Path:
     time, with the intruders' closest approaches (dotted lines, from the first detector's run)."""
     fig = Figure(figsize=(10, 1.0 + 0.55 * len(case.runs)), layout="constrained")
     ax = fig.subplots()
-    kinds = {"true": "tab:red", "false_non_threat": "tab:orange", "false_nothing": "tab:gray"}
+    kinds = {"true": "tab:red", "non_threat": "tab:orange", "nothing": "tab:gray"}  # AlertKind values
     dets = list(case.runs)
     for row, det in enumerate(dets):
         m = case.runs[det].metrics
         for e in m.alerts.episodes:
             ax.broken_barh([(e.start_t_s, max(e.end_t_s - e.start_t_s, 1e-3))], (row - 0.3, 0.6),
-                           color=kinds.get(e.kind.value, "tab:blue"))
+                           color=kinds[e.kind.value])
         for i in m.intruders:
             if i.first_alert is not None:
                 ax.plot(i.first_alert.t_s, row + 0.38, "v", color="black", ms=6)
