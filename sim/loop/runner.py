@@ -235,6 +235,23 @@ class LoopRunner:
         self._pending = self._perceive(self.sim.step_frame(self._applied), applied=self._applied)
         return self._observation(self._pending)
 
+    @property
+    def current_frame(self) -> LoopFrame | None:
+        """The frame of the latest observation, with its images, before its decision (None once the run has
+        ended): what the Gymnasium env builds its observation, reward and render from."""
+        return self._pending
+
+    def finish(self) -> RunMetrics:
+        """End the run at the current frame (completed without a decision) and return the metrics of the frames
+        flown: the Gymnasium env ends an episode on a collision this way. Idempotent once ended."""
+        if self._monitor is None:
+            raise RuntimeError("LoopRunner.finish: the run was never reset; call reset()")
+        if self._pending is not None:
+            self._complete(self._pending)
+            self._pending = None
+        self._done = True
+        return self.metrics()
+
     def metrics(self) -> RunMetrics:
         """The DAA metrics of the finished run."""
         if not self._done or self._monitor is None:
