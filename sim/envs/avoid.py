@@ -176,8 +176,9 @@ class AvoidEnv(gym.Env):
 
     * ``terminated``: a collision (the bounding spheres touch) or a crash (ground or structure contact).
     * ``truncated``: the scenario's last frame, i.e. after ``ceil((n_frames − 1) / frames_per_step)`` steps; the
-      registration's ``max_episode_steps`` is that count for its scenario. A ``TimeLimit`` shorter than the
-      scenario (``gymnasium.make(..., max_episode_steps=k)``) makes the env fly only that many steps.
+      registration's ``max_episode_steps`` is that count for its scenario. A longer scenario needs
+      ``gymnasium.make(..., max_episode_steps=k)`` with k at least its count; a ``TimeLimit`` that cuts the
+      scenario short truncates without the DAA metrics below (``seconds=S`` flies a shorter part with them).
 
     The final step's ``info`` carries ``daa`` (the run's ``RunMetrics.to_json()``, the ``metrics.json`` of
     ``uavtb run``, over the frames flown) and ``outcome``. A terminated episode's metrics end at the collision.
@@ -333,9 +334,6 @@ class AvoidEnv(gym.Env):
         full = n_frames = int(math.floor(scenario.duration_s / period_s + 1e-9)) + 1
         if self.seconds is not None:
             n_frames = min(n_frames, int(math.floor(self.seconds / period_s + 1e-9)) + 1)
-        limit = self.spec.max_episode_steps if self.spec is not None else None
-        if limit is not None:  # a TimeLimit shorter than the scenario: fly only what it lets through
-            n_frames = min(n_frames, int(limit) * self.frames_per_step + 1)
         seconds = (n_frames - 1) * period_s if n_frames < full else None
         key = f"{scenario_hash(scenario)}/{n_frames}"
         if self._runner is None or key != self._runner_key:

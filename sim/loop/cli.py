@@ -1,6 +1,6 @@
 """``uavtb run``: one scenario flown in the closed loop and scored for detect-and-avoid (docs/loop.md).
 
-``uavtb run SCENARIO --detector NAME --policy none|baseline|oracle --out DIR [--seed N] [--seconds S]
+``uavtb run SCENARIO --detector NAME --policy none|baseline|oracle|PATH --out DIR [--seed N] [--seconds S]
 [--latency-frames K] [--also-unequipped] [--no-video] [--no-progress]`` writes into DIR:
 
 * ``metrics.json``: the run's ``RunMetrics`` (``sim.loop.daa``), with ``--also-unequipped`` also
@@ -38,10 +38,21 @@ def detector_name(text: str) -> str:
 
 
 def _policy_name(text: str) -> str:
-    from sim.loop.policies import policy_names
+    """A registered policy name, or the path of a saved model (its ``policy.json`` must exist; the model itself is
+    loaded, and checked, when the run starts)."""
+    from sim.loop.policies import is_model_path, policy_names
 
+    if is_model_path(text):
+        from sim.envs.learned import LearnedPolicyError, policy_file
+
+        try:
+            policy_file(text)
+        except LearnedPolicyError as e:
+            raise argparse.ArgumentTypeError(str(e).removeprefix("policy: ")) from None
+        return text
     if text not in policy_names():
-        raise argparse.ArgumentTypeError(f"expected one of {', '.join(policy_names())}, found {text!r}")
+        raise argparse.ArgumentTypeError(f"expected one of {', '.join(policy_names())} or a path to a saved model, "
+                                         f"found {text!r}")
     return text
 
 
@@ -55,8 +66,8 @@ def add_commands(sub) -> None:
     p.add_argument("--detector", type=detector_name, default="sw-carry", metavar="NAME",
                    help=f"detector ({', '.join(detector_names())}; default sw-carry)")
     p.add_argument("--policy", type=_policy_name, default="baseline", metavar="NAME",
-                   help="avoidance policy: none (unequipped), baseline, oracle (true states; an upper bound) "
-                        "(default baseline)")
+                   help="avoidance policy: none (unequipped), baseline, oracle (true states; an upper bound), "
+                        "or the path of a model trained in uavtb/Avoid-v0 (docs/env.md) (default baseline)")
     p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
     p.add_argument("--seed", type=non_negative_int, default=None, metavar="N",
                    help="run seed (default: the scenario's seed)")

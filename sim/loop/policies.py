@@ -261,11 +261,26 @@ def policy_names() -> list[str]:
     return sorted(_POLICIES)
 
 
+def is_model_path(name: str) -> bool:
+    """True when ``name`` names a saved model rather than a registered policy: it is not registered and it is
+    a path (it exists, has a folder separator or ends in ``.json``)."""
+    from pathlib import Path
+
+    return name not in _POLICIES and (Path(name).exists() or "/" in name or name.endswith(".json"))
+
+
 def make_policy(name: str, params: Mapping[str, object] | None = None):
     """The policy registered as ``name``, its config built from ``params`` (field name → value; an ``escape``
-    entry may be a mapping of ``EscapeConfig`` fields). Raises ValueError naming the unknown name or field."""
+    entry may be a mapping of ``EscapeConfig`` fields); or, when ``name`` is a path to a saved model (a folder
+    with ``policy.json``, or that file: ``sim.envs.learned``), the trained policy it holds. Raises ValueError
+    naming the unknown name or field, a ``LearnedPolicyError`` (one line) for a missing or unreadable model."""
+    if is_model_path(name):
+        from sim.envs.learned import load_learned_policy  # torch and the RL library only for a learned policy
+
+        return load_learned_policy(name, params)
     if name not in _POLICIES:
-        raise ValueError(f"policy: unknown policy {name!r}; expected one of {policy_names()}")
+        raise ValueError(f"policy: unknown policy {name!r}; expected one of {policy_names()} or a path to a saved "
+                         f"model")
     cls, config_cls = _POLICIES[name]
     params = dict(params or {})
     if config_cls is None:
