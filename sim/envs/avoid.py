@@ -344,6 +344,10 @@ class AvoidEnv(gym.Env):
             runner.frame_callbacks = (self._keep_completed,)
             self._runner, self._runner_key = runner, key
             self._radii_m = {i.object_id: i.radius_m for i in runner.sim.intruder_info()}
+            from sim.loop.daa import VOLUME_PROFILES
+
+            daa = runner.config.daa
+            self._volume_profiles = (VOLUME_PROFILES[daa.well_clear_profile], VOLUME_PROFILES[daa.nmac_profile])
         return self._runner
 
     def _keep_completed(self, frame) -> None:
@@ -478,15 +482,9 @@ class AvoidEnv(gym.Env):
                     cv2.resize(m8, (w, h), interpolation=cv2.INTER_AREA) > 127).astype(np.uint8) * 255
         return out
 
-    def _volumes(self):
-        from sim.loop.daa import VOLUME_PROFILES
-
-        daa = self._runner.config.daa
-        return VOLUME_PROFILES[daa.well_clear_profile], VOLUME_PROFILES[daa.nmac_profile]
-
     def _intrusions(self, frame) -> tuple[float, float, bool]:
         """(well-clear intrusion, NMAC intrusion, collision) of one frame, summed over intruders (true states)."""
-        wc_p, nmac_p = self._volumes()
+        wc_p, nmac_p = self._volume_profiles
         ego = frame.step.ego.position_m
         r_ego = self._runner.sim.ego_radius_m
         wc = nmac = 0.0
