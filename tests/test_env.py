@@ -162,13 +162,15 @@ def test_env_pickles_before_reset_and_builds_the_world_where_it_is_stepped():
 
 # --------------------------------------------------------------------------------------------- episode, reward
 def test_full_episode_truncates_at_the_registered_limit_with_daa_metrics():
+    """The zero residual flies the unequipped encounter to its end: reward terms, episode end, final metrics."""
     env = gym.make("uavtb/Avoid-v0", action_mode="residual")
     env.reset(seed=0)
-    n, total, terms = 0, 0.0, dict.fromkeys(TERMS, 0.0)
+    n, total, terms, rows = 0, 0.0, dict.fromkeys(TERMS, 0.0), []
     while True:
         obs, reward, terminated, truncated, info = env.step(np.zeros(4, np.float32))
         n += 1
         total += reward
+        rows.append((info["reward_well_clear"], info["reward_nmac"], info["min_separation_m"]))
         assert math.isclose(reward, sum(info[f"reward_{t}"] for t in TERMS), rel_tol=1e-12, abs_tol=1e-12)
         for t in TERMS:
             terms[t] += info[f"reward_{t}"]
@@ -183,6 +185,12 @@ def test_full_episode_truncates_at_the_registered_limit_with_daa_metrics():
         assert n == DEFAULT_MAX_EPISODE_STEPS and truncated
     assert terms["progress"] > 40.0  # ~6 m/s for ~11 s along the course
     assert terms["nmac"] < 0 and terms["well_clear"] < 0
+    # the separation terms: well-clear penalties start before the NMAC ones, and the NMAC term is non-zero only
+    # while the NMAC cylinder (15 m x 5 m) is intruded
+    first_wc = next(k for k, r in enumerate(rows) if r[0] < 0)
+    first_nmac = next(k for k, r in enumerate(rows) if r[1] < 0)
+    assert first_wc + 30 < first_nmac  # over a second earlier
+    assert all(r[2] < math.hypot(15.0, 5.0) for r in rows if r[1] < 0)
     with pytest.raises(RuntimeError, match="reset"):
         env.unwrapped.step(np.zeros(4, np.float32))
     env.close()
@@ -213,25 +221,6 @@ def test_seconds_ends_the_run_with_metrics_a_shorter_time_limit_without():
     for _ in range(10):
         _, _, terminated, truncated, info = env.step(np.array([0.5, 0, 0, 0], np.float32))
     assert truncated and not terminated and info["frame_index"] == 10 and "daa" not in info
-    env.close()
-
-
-def test_separation_terms_grow_inside_the_volumes():
-    """The zero residual keeps the collision course: well-clear penalties start before the NMAC ones, and the
-    NMAC term is non-zero only while the NMAC cylinder (15 m x 5 m) is intruded."""
-    env = gym.make("uavtb/Avoid-v0", action_mode="residual")
-    env.reset(seed=0)
-    rows = []
-    while True:
-        _, _, terminated, truncated, info = env.step(np.zeros(4, np.float32))
-        rows.append((info["reward_well_clear"], info["reward_nmac"], info["min_separation_m"]))
-        if terminated or truncated:
-            break
-    first_wc = next(k for k, r in enumerate(rows) if r[0] < 0)
-    first_nmac = next(k for k, r in enumerate(rows) if r[1] < 0)
-    assert first_wc < first_nmac
-    assert all(r[2] < 15.0 * math.sqrt(2) for r in rows if r[1] < 0)
-    assert all(r[1] == 0 for r in rows if r[2] > math.hypot(15.0, 5.0))
     env.close()
 
 
