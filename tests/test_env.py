@@ -333,13 +333,22 @@ def test_vector_env_sync_autoreset_next_step():
 @pytest.mark.render
 @pytest.mark.slow
 def test_async_vector_env_renders_in_the_workers():
-    venv = gym.make_vec("uavtb/Avoid-v0", num_envs=2, vectorization_mode="async", seconds=0.2,
-                        render_mode="rgb_array", render_images=True, camera_size=(160, 120))
-    assert venv.metadata["autoreset_mode"] is AutoresetMode.NEXT_STEP
-    venv.reset(seed=[1, 2])
-    for _ in range(7):  # through one autoreset
-        venv.step(np.zeros((2, 4), np.float32))
-    frames = venv.render()
-    assert len(frames) == 2 and all(f.shape == (120, 160, 3) and f.dtype == np.uint8 for f in frames)
-    assert all(f.std() > 1.0 for f in frames)
-    venv.close()
+    """``make_vec(..., vectorization_mode="async")`` as a user's script runs it: in a fresh process (forking a
+    process that already holds a GL context, as this test process may, can hang the workers' llvmpipe: docs/env.md),
+    with a GL context and rendered camera images in each worker, through one autoreset."""
+    code = """
+import gymnasium as gym, numpy as np, sim
+from gymnasium.vector import AutoresetMode
+venv = gym.make_vec("uavtb/Avoid-v0", num_envs=2, vectorization_mode="async", seconds=0.2,
+                    render_mode="rgb_array", render_images=True, camera_size=(160, 120))
+assert venv.metadata["autoreset_mode"] is AutoresetMode.NEXT_STEP
+venv.reset(seed=[1, 2])
+for _ in range(7):
+    venv.step(np.zeros((2, 4), np.float32))
+frames = venv.render()
+print(len(frames), *(f"{f.shape}/{f.dtype}/{f.std() > 1.0}" for f in frames))
+venv.close()
+"""
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.split() == ["2", "(120,", "160,", "3)/uint8/True", "(120,", "160,", "3)/uint8/True"]
