@@ -327,15 +327,16 @@ def scenario_from_dict(data: object, source: str = "<dict>") -> Scenario:
     return dataclasses.replace(sc, source=source)
 
 
-def parse_scenario_text(text: str, source: str = "<string>", *, default_name: str = "") -> Scenario:
-    """Parse and validate YAML text (at most MAX_SCENARIO_BYTES). ``default_name`` is used when the document has
-    no ``name``."""
+def parse_yaml_text(text: str, source: str = "<string>", *, what: str = "scenario") -> object:
+    """Parse YAML text with the loader's bounds (at most MAX_SCENARIO_BYTES, MAX_YAML_DEPTH, MAX_YAML_NODES; no key
+    twice; ``1e9`` a number) into plain data. ``what`` names the document in messages ("scenario", "suite", ...).
+    Raises ScenarioError (source, line and column, expected, found). Suite and sweep files are read through it."""
     n_bytes = len(text.encode("utf-8", errors="surrogatepass"))
     if n_bytes > MAX_SCENARIO_BYTES:
-        raise ScenarioError(source, "(file)", f"a scenario of at most {MAX_SCENARIO_BYTES} bytes",
+        raise ScenarioError(source, "(file)", f"a {what} of at most {MAX_SCENARIO_BYTES} bytes",
                             _Text(f"{n_bytes} bytes"))
     try:
-        data = yaml.load(text, Loader=_ScenarioYamlLoader)  # noqa: S506 (a SafeLoader subclass)
+        return yaml.load(text, Loader=_ScenarioYamlLoader)  # noqa: S506 (a SafeLoader subclass)
     except _InputLimit as e:
         mark = e.problem_mark
         raise ScenarioError(source, f"line {mark.line + 1}, column {mark.column + 1}", e.expected,
@@ -347,6 +348,26 @@ def parse_scenario_text(text: str, source: str = "<string>", *, default_name: st
         raise ScenarioError(source, where, "valid YAML", _Text(f"a syntax error: {problem}")) from None
     except yaml.YAMLError as e:
         raise ScenarioError(source, "(YAML)", "valid YAML", _Text(f"an error: {excerpt(_Text(e), 160)}")) from None
+
+
+def read_bounded_text(path: Path, *, what: str = "scenario") -> str:
+    """The UTF-8 text of ``path``, read only up to MAX_SCENARIO_BYTES (+1, to refuse a larger file before anything
+    is parsed). Raises ScenarioError naming the file."""
+    try:
+        with path.open("rb") as f:
+            raw = f.read(MAX_SCENARIO_BYTES + 1)  # never more: the size is checked before anything is parsed
+        if len(raw) > MAX_SCENARIO_BYTES:
+            raise ScenarioError(str(path), "(file)", f"a {what} file of at most {MAX_SCENARIO_BYTES} bytes",
+                                _Text(f"{path.stat().st_size} bytes"))
+        return raw.decode("utf-8")
+    except (OSError, UnicodeDecodeError) as e:
+        raise ScenarioError(str(path), "(file)", "a readable UTF-8 text file", _Text(str(e))) from None
+
+
+def parse_scenario_text(text: str, source: str = "<string>", *, default_name: str = "") -> Scenario:
+    """Parse and validate YAML text (at most MAX_SCENARIO_BYTES). ``default_name`` is used when the document has
+    no ``name``."""
+    data = parse_yaml_text(text, source)
     if isinstance(data, dict) and "name" not in data and default_name:
         data = {**data, "name": default_name}
     return scenario_from_dict(data, source)
@@ -380,15 +401,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         raise ScenarioError(text_name, "(file)", f"a library scenario ({', '.join(names)}) or the path of an "
                             f"existing YAML file{hint}",
                             _Text("a directory" if path.is_dir() else "no such file"))
-    try:
-        with path.open("rb") as f:
-            raw = f.read(MAX_SCENARIO_BYTES + 1)  # never more: the size is checked before anything is parsed
-        if len(raw) > MAX_SCENARIO_BYTES:
-            raise ScenarioError(str(path), "(file)", f"a scenario file of at most {MAX_SCENARIO_BYTES} bytes",
-                                _Text(f"{path.stat().st_size} bytes"))
-        text = raw.decode("utf-8")
-    except (OSError, UnicodeDecodeError) as e:
-        raise ScenarioError(str(path), "(file)", "a readable UTF-8 text file", _Text(str(e))) from None
+    text = read_bounded_text(path)
     return parse_scenario_text(text, str(path), default_name=path.stem)
 
 

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import detector.cli
 import rtl_bridge.cli
+import sim.batch.cli
 import sim.loop.cli
 from detector.cli import non_negative_int
 from detector.errors import UavtbError
@@ -26,7 +27,7 @@ from detector.progress import add_progress_flag, progress_enabled
 SEED_HELP = "run seed: IMU and camera noise, wind, wandering, flock offsets and the intruders' looks; the world (terrain, sky, structures) is fixed by world.seed"
 
 # Modules that add subcommands (each has ``add_commands(subparsers)``).
-HOSTED_COMMAND_MODULES = (detector.cli, rtl_bridge.cli, sim.loop.cli)
+HOSTED_COMMAND_MODULES = (detector.cli, rtl_bridge.cli, sim.loop.cli, sim.batch.cli)
 
 
 def _positive_float(text: str) -> float:

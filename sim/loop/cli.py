@@ -88,9 +88,12 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def fly_and_report(scenario, out: Path, *, detector: str, policy: str, seed: int | None, seconds: float | None,
-                   latency_frames: int, also_unequipped: bool, video: bool, progress: bool) -> dict:
+                   latency_frames: int, also_unequipped: bool, video: bool, progress: bool,
+                   detector_params: dict | None = None, policy_params: dict | None = None,
+                   render: bool | None = None) -> dict:
     """Fly the run (and its unequipped twin when asked) and write metrics, videos and plots under ``out``.
-    Returns {label: RunResult}, labels "equipped" (or the policy's name when it is ``none``) and "unequipped"."""
+    Returns {label: RunResult}, labels "equipped" (or the policy's name when it is ``none``) and "unequipped".
+    ``detector_params`` / ``policy_params`` / ``render``: as ``LoopConfig``'s (the batch runner's suites set them)."""
     from detector.progress import progress_bar
     from sim.loop.daa import VOLUME_PROFILES
     from sim.loop.policies import make_policy
@@ -103,7 +106,8 @@ def fly_and_report(scenario, out: Path, *, detector: str, policy: str, seed: int
         plans.append(("unequipped", "none", out / "unequipped"))
     results = {}
     videos = {}
-    config = LoopConfig(detector=detector, policy=policy, latency_frames=latency_frames)
+    config = LoopConfig(detector=detector, detector_params=dict(detector_params or {}), policy=policy,
+                        policy_params=dict(policy_params or {}), latency_frames=latency_frames, render=render)
     with LoopRunner(scenario, config, seconds=seconds, seed=seed) as runner:  # one world for both runs
         for label, policy_name, run_dir in plans:
             run_dir.mkdir(parents=True, exist_ok=True)
@@ -114,7 +118,8 @@ def fly_and_report(scenario, out: Path, *, detector: str, policy: str, seed: int
                     runner.frame_callbacks = (stack.enter_context(AnnotatedVideoWriter(
                         videos[label], scenario.ego.camera.rate_hz, title=f"{label}: {detector} / {policy_name}")),)
                 bar = stack.enter_context(progress_bar(runner.n_frames, f"{scenario.name} {label}", enabled=progress))
-                result = runner.run(make_policy(policy_name), progress=lambda done, bar=bar: bar.update(done - bar.n))
+                made = make_policy(policy_name, config.policy_params if policy_name == policy else None)
+                result = runner.run(made, progress=lambda done, bar=bar: bar.update(done - bar.n))
             (run_dir / "metrics.json").write_text(json.dumps(result.metrics.to_json(), indent=2, sort_keys=True)
                                                   + "\n")
             results[label] = result
