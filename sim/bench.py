@@ -14,7 +14,7 @@ Measured here (medians of several timed runs, each after a warm-up):
   render + camera model + ground truth per camera frame; reference: the camera rate (real time).
 
 Then the sections of the other packages: ``detector.bench.run_benchmarks(quick)``,
-``rtl_bridge.bench.run_benchmarks(quick)`` and ``sim.loop.bench.run_benchmarks(quick)`` (the closed loop) each return ``{"json": {...}, "table": "markdown"}``; their JSON keys
+``rtl_bridge.bench.run_benchmarks(quick)``, ``sim.loop.bench.run_benchmarks(quick)`` (the closed loop) and ``sim.batch.bench.run_benchmarks(quick)`` (the batch runner) each return ``{"json": {...}, "table": "markdown"}``; their JSON keys
 (``detector_fps``, ``rtl``, ...) are merged into the top level of the bench JSON. A section that cannot be imported
 or raises is marked failed (``sections``), the others' figures are still written, and ``uavtb bench`` exits 1.
 """
@@ -37,7 +37,8 @@ from pathlib import Path
 RENDER_RESOLUTIONS = ((320, 240), (640, 480), (1280, 720))
 RENDER_TARGET_FPS = 60.0
 BENCH_SCENARIO = "crossing_uav"
-HOSTED_BENCH_MODULES = (("detector", "detector.bench"), ("rtl", "rtl_bridge.bench"), ("loop", "sim.loop.bench"))
+HOSTED_BENCH_MODULES = (("detector", "detector.bench"), ("rtl", "rtl_bridge.bench"), ("loop", "sim.loop.bench"),
+                        ("batch", "sim.batch.bench"))
 
 
 @dataclass(frozen=True)

@@ -7,12 +7,15 @@ description: One UAV or bird on a collision course from the front hemisphere, 2-
 base_scenario: cc_crossing_uav
 seed: 20261218
 overrides:
-  # The detector camera of the sweep: 120 deg wide, so that intruders closing from 60 deg off the nose stay in view
-  # (the collision-course scenarios' 60 deg camera sees 30 deg either side), at 320x240 to keep 300 rendered
-  # encounters affordable on two cores (docs/batch.md says what it costs in detection range).
+  # The detector camera of the sweep (docs/batch.md, "The camera of the sweep"): 120 deg wide, so that intruders
+  # closing from up to 60 deg off the nose stay in view (the collision-course scenarios' 60 deg camera sees 30 deg
+  # either side), 320x112 px (62 deg high), tilted 26 deg up so that its lower edge is 5 deg below the horizon as in
+  # the collision-course scenarios (more ground in view brings terrain clutter and false alerts), and small enough
+  # that 300 rendered encounters are affordable on two cores.
   ego.camera.hfov_deg: 120.0
   ego.camera.width_px: 320
-  ego.camera.height_px: 240
+  ego.camera.height_px: 112
+  ego.camera.tilt_deg: 26.0
 after_cpa_s: 2.0
 alert_in_time_s: 3.0
 parameters:
