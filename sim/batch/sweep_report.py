@@ -7,7 +7,8 @@ folder.
 Per encounter, from the ``RunMetrics`` of its two runs: NMAC = some intruder entered the NMAC volume (or
 collided: ``IntruderMetrics.nmac or collision``); loss of well clear = ``loss_of_well_clear``; detected = the
 equipped run's first detection of the intruder happened; alerted in time = its first alert came at least
-``alert_in_time_s`` before the mission path's closest approach.
+``alert_in_time_s`` before the mission path's closest approach; first alert false = the equipped run's first alert
+episode was on nothing or on a non-threat (its escape started on clutter, whatever it did for the encounter).
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ import numpy as np
 from sim.batch.metrics import flat_metrics, format_value
 from sim.batch.store import TaskResult
 from sim.batch.sweep import RatioEstimate, Sweep, ratio_estimate
-from sim.loop.daa import RunMetrics
+from sim.loop.daa import AlertKind, RunMetrics
 
 
 @dataclass(frozen=True)
@@ -41,6 +42,7 @@ class EncounterRow:
     lowc_unequipped: bool
     detected: bool
     alerted_in_time: bool
+    first_alert_false: bool = False
     error: str = ""
 
 
@@ -58,6 +60,7 @@ class SweepSummary:
     resolved_nmacs: int
     detected_share: float
     alerted_in_time_share: float
+    first_alert_false_share: float
     alert_in_time_s: float
     min_separation_m_equipped: tuple[float, ...]
     min_separation_m_unequipped: tuple[float, ...]
@@ -79,7 +82,7 @@ def encounter_rows(sweep: Sweep, n: int, results: list[TaskResult]) -> list[Enco
         enc = sweep.encounter(i)
         if r.status != "ok" or r.result is None:
             rows.append(EncounterRow(i, enc.params, enc.seed, "error", None, None, False, False, False, False, False,
-                                     False, r.error.strip().splitlines()[-1] if r.error.strip() else "error"))
+                                     False, False, r.error.strip().splitlines()[-1] if r.error.strip() else "error"))
             continue
         eq = RunMetrics.from_json(r.result["equipped"])
         un = RunMetrics.from_json(r.result["unequipped"])
@@ -88,8 +91,10 @@ def encounter_rows(sweep: Sweep, n: int, results: list[TaskResult]) -> list[Enco
         in_time = all(i_.first_alert is not None
                       and i_.first_alert.time_to_mission_cpa_s >= sweep.alert_in_time_s
                       for i_ in eq.intruders) and bool(eq.intruders)
+        episodes = eq.alerts.episodes
+        first_false = bool(episodes) and episodes[0].kind is not AlertKind.TRUE
         rows.append(EncounterRow(i, enc.params, enc.seed, "ok", flat_metrics(eq), flat_metrics(un), ne, nu, le, lu,
-                                 detected, in_time))
+                                 detected, in_time, first_false))
     return rows
 
 
@@ -112,6 +117,7 @@ def summarize(sweep: Sweep, n: int, results: list[TaskResult], detector: str, po
         resolved_nmacs=sum(r.nmac_unequipped and not r.nmac_equipped for r in ok),
         detected_share=float(np.mean([r.detected for r in ok])) if ok else float("nan"),
         alerted_in_time_share=float(np.mean([r.alerted_in_time for r in ok])) if ok else float("nan"),
+        first_alert_false_share=float(np.mean([r.first_alert_false for r in ok])) if ok else float("nan"),
         alert_in_time_s=sweep.alert_in_time_s,
         min_separation_m_equipped=tuple(r.equipped.get("min_separation_m", float("nan")) for r in ok),
         min_separation_m_unequipped=tuple(r.unequipped.get("min_separation_m", float("nan")) for r in ok),
@@ -137,7 +143,8 @@ def summary_lines(s: SweepSummary, wall_clock_s: float | None = None) -> list[st
         f"- induced NMACs (NMAC only when equipped): {s.induced_nmacs}; resolved (NMAC only unequipped): "
         f"{s.resolved_nmacs}",
         f"- detected (equipped run): {100 * s.detected_share:.1f} %; alerted at least {s.alert_in_time_s:g} s "
-        f"before the closest approach: {100 * s.alerted_in_time_share:.1f} %",
+        f"before the closest approach: {100 * s.alerted_in_time_share:.1f} %; first alert a false one (the escape "
+        f"started on clutter): {100 * s.first_alert_false_share:.1f} %",
         f"- worker time: {s.wall_s_total:.0f} s" + (f"; wall clock of this invocation: {wall_clock_s:.0f} s"
                                                      if wall_clock_s is not None else ""),
         f"- code: {s.comparable.get('package_version', '?')} at {s.comparable.get('git_revision', '?')}",
@@ -183,12 +190,13 @@ def write_sweep_report(sweep: Sweep, n: int, results: list[TaskResult], detector
         w = csv.writer(f)
         w.writerow(["index", "seed", "status", *sorted(sweep.encounter(0).params), *(f"equipped_{c}" for c in cols),
                     "unequipped_outcome", "unequipped_min_separation_m", "nmac_equipped", "nmac_unequipped",
-                    "detected", "alerted_in_time", "error"])
+                    "detected", "alerted_in_time", "first_alert_false", "error"])
         for r in rows:
             eq, un = r.equipped or {}, r.unequipped or {}
             w.writerow([r.index, r.seed, r.status, *(r.params[k] for k in sorted(r.params)),
                         *(eq.get(c, "") for c in cols), un.get("outcome", ""), un.get("min_separation_m", ""),
-                        r.nmac_equipped, r.nmac_unequipped, r.detected, r.alerted_in_time, r.error])
+                        r.nmac_equipped, r.nmac_unequipped, r.detected, r.alerted_in_time, r.first_alert_false,
+                        r.error])
     plot_min_separation(s, out / "min_separation.png")
     lines = summary_lines(s, wall_clock_s)
     worst = sorted((r for r in rows if r.status == "ok" and r.nmac_equipped),
