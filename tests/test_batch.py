@@ -38,7 +38,7 @@ def _one_error_line(capsys) -> str:
 # ------------------------------------------------------------------------------------------------ suites
 def test_library_suites_load_with_the_documented_runs():
     smoke = load_suite("smoke")
-    assert smoke.name == "smoke" and len(smoke.runs) == 3
+    assert smoke.name == "smoke" and len(smoke.runs) == 4
     assert {r.detector for r in smoke.runs} == {"oracle"} and {r.render for r in smoke.runs} == {False}
     assert all(r.scenario.startswith("cc_") for r in smoke.runs)
     default = load_suite("default")

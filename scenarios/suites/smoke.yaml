@@ -1,11 +1,11 @@
-# The fast suite CI runs (docs/batch.md): three collision courses, oracle boxes (physics-only: no rendering) and
+# The fast suite CI runs (docs/batch.md): four collision courses, oracle boxes (physics-only: no rendering) and
 # the baseline policy. `uavtb regress smoke --workers 2`.
 schema_version: 1
 name: smoke
-description: Three collision courses (crossing, head-on, converging UAV) with oracle boxes and the baseline policy, physics-only.
+description: Four collision courses (crossing, head-on, converging UAV, head-on goose) with oracle boxes and the baseline policy, physics-only.
 defaults: {detector: oracle, policy: baseline, render: false}
 runs:
-  - scenarios: [cc_crossing_uav, cc_head_on_uav, cc_converging_uav]
+  - scenarios: [cc_crossing_uav, cc_head_on_uav, cc_converging_uav, cc_goose_head_on]  # four: two workers can halve it
 criteria:
   - outcome in [clear, avoided, loss_of_well_clear]
   - min_separation_m >= 15

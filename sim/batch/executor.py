@@ -10,7 +10,8 @@ runs:
   never in the parent. With more than one worker, each is held to one core (``LP_NUM_THREADS=0``: llvmpipe
   rasterises in the calling thread; one numba and OpenMP thread).
 * ``ray``: the same worker function as a Ray task (``num_cpus=1``). Without ``RAY_ADDRESS`` a local Ray instance of
-  ``workers`` CPUs is started (no dashboard); with it, the tasks go to that cluster (``ray start --head`` there,
+  ``workers`` CPUs is started (no dashboard; workers at niceness 0 unless ``RAY_worker_niceness`` says otherwise,
+not Ray's default 15); with it, the tasks go to that cluster (``ray start --head`` there,
   the package installed on every node). Ray is an optional extra (``pip install -e '.[ray]'``).
 
 At most ``workers`` tasks are in flight, so a killed batch loses at most the runs in flight (none of the finished
@@ -149,6 +150,9 @@ def _execute_ray(todo: list[Task], workers: int, commit: Callable[[TaskResult], 
             ray.init(address=address, runtime_env={"env_vars": env}, log_to_driver=False)
         else:
             pythonpath = os.pathsep.join(p for p in (str(REPO_ROOT), os.environ.get("PYTHONPATH", "")) if p)
+            # Ray starts its workers at niceness 15 (to keep its driver responsive); the batch's workers are the
+            # work, and at 15 they starve on a loaded machine while process workers would not.
+            os.environ.setdefault("RAY_worker_niceness", "0")
             ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False, configure_logging=False,
                      runtime_env={"env_vars": dict(env, PYTHONPATH=pythonpath)})
     remote = ray.remote(num_cpus=1, max_retries=0)(run_task)
