@@ -167,7 +167,7 @@ def plot_min_separation(s: SweepSummary, path: Path) -> None:
     fig, ax = plt.subplots(figsize=(7, 4))
     ax.hist(un, bins=bins, alpha=0.6, label=f"unequipped (policy none), n={len(un)}")
     ax.hist(eq, bins=bins, alpha=0.6, label=f"equipped ({s.detector} + {s.policy}), n={len(eq)}")
-    ax.axvline(15.0, color="k", ls="--", lw=1, label="NMAC radius 15 m")
+    ax.axvline(15.0, color="k", ls="--", lw=1, label="NMAC volume: 15 m horizontally (and 5 m vertically)")
     ax.set_xlabel("minimum separation (centres), m")
     ax.set_ylabel("encounters")
     ax.set_title(f"sweep {s.name}")
