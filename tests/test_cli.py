@@ -280,12 +280,13 @@ def test_bench_names_both_hosted_sections():
     from sim import bench
 
     assert dict(bench.HOSTED_BENCH_MODULES) == {"detector": "detector.bench", "rtl": "rtl_bridge.bench",
-                                               "loop": "sim.loop.bench"}
+                                               "loop": "sim.loop.bench", "batch": "sim.batch.bench"}
 
 
 @pytest.mark.parametrize("argv", [
     ["export", "crossing_uav", "--out", "o"], ["render", "crossing_uav", "--out", "o"], ["demo"], ["bench"],
-    ["detect", "rec", "--out", "o"], ["eval", "rec"], ["synth"],
+    ["detect", "rec", "--out", "o"], ["eval", "rec"], ["synth"], ["regress", "smoke"],
+    ["sweep", "cc_encounters", "--n", "1"],
 ])
 def test_every_long_command_takes_no_progress(argv):
     from sim.cli import build_parser
