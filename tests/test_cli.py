@@ -276,11 +276,12 @@ def test_bench_with_a_section_that_cannot_be_imported_fails(monkeypatch, capsys)
     assert "uavtb bench: sections failed: detector" in captured.err
 
 
-def test_bench_names_both_hosted_sections():
+def test_bench_names_every_hosted_section():
     from sim import bench
 
     assert dict(bench.HOSTED_BENCH_MODULES) == {"detector": "detector.bench", "rtl": "rtl_bridge.bench",
-                                               "loop": "sim.loop.bench", "batch": "sim.batch.bench"}
+                                               "loop": "sim.loop.bench", "env": "sim.envs.bench",
+                                               "batch": "sim.batch.bench"}
 
 
 @pytest.mark.parametrize("argv", [
