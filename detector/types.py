@@ -15,6 +15,8 @@ Frames and axes
 from __future__ import annotations
 
 import enum
+import functools
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -109,8 +111,11 @@ class FrameMotion:
             raise ValueError(f"FrameMotion: expected finite dx_px, dy_px, found ({self.dx_px!r}, {self.dy_px!r})")
         h = self.homography_prev_from_cur
         if h is not None:
-            values = tuple(float(x) for x in np.asarray(h, dtype=float).reshape(-1))
-            if len(values) != 9 or not all(np.isfinite(values)) or values[8] == 0.0:
+            if type(h) is tuple and all(type(x) is float for x in h):
+                values = h  # already 9 floats (as from_rotation builds it): the same tuple the conversion gives
+            else:
+                values = tuple(float(x) for x in np.asarray(h, dtype=float).reshape(-1))
+            if len(values) != 9 or not all(map(math.isfinite, values)) or values[8] == 0.0:
                 raise ValueError(f"FrameMotion: homography_prev_from_cur: expected 9 finite values (a 3 x 3 matrix, "
                                  f"row major, H[2, 2] != 0), found {h!r}")
             object.__setattr__(self, "homography_prev_from_cur", values)
@@ -134,11 +139,21 @@ class FrameMotion:
             angle = float(np.degrees(np.arccos(np.clip(ray[2], -1.0, 1.0))))
             raise ValueError(f"FrameMotion.from_rotation: expected a rotation below 90 degrees between frames, "
                              f"found {angle:.1f} degrees")
-        k = intrinsics.matrix()
-        h = k @ r @ np.linalg.inv(k)
+        k, k_inv = _matrix_and_inverse(intrinsics)
+        h = k @ r @ k_inv
         h = h / h[2, 2]
         return FrameMotion(float(intrinsics.fx_px * ray[0] / ray[2]), float(intrinsics.fy_px * ray[1] / ray[2]),
-                           tuple(float(x) for x in h.reshape(-1)))
+                           tuple(h.reshape(-1).tolist()))
+
+
+@functools.lru_cache(maxsize=16)
+def _matrix_and_inverse(intrinsics: CameraIntrinsics) -> tuple[np.ndarray, np.ndarray]:
+    """K and K⁻¹ (3, 3 each, read-only) of ``intrinsics``, kept per intrinsics: a loop asks for them every frame
+    with the same camera, and the 3 × 3 inverse was most of ``from_rotation``'s cost."""
+    k = intrinsics.matrix()
+    k_inv = np.linalg.inv(k)
+    k.flags.writeable = k_inv.flags.writeable = False
+    return k, k_inv
 
 
 ZERO_MOTION = FrameMotion(0.0, 0.0)

@@ -463,9 +463,19 @@ def segment_closest_approach(d0: np.ndarray, d1: np.ndarray) -> tuple[float, flo
     (s, distance) with s in [0, 1] the fraction of the segment."""
     d0 = np.asarray(d0, float)
     b = np.asarray(d1, float) - d0
-    bb = float(b @ b)
-    s = 0.0 if bb <= 0.0 else min(max(-float(d0 @ b) / bb, 0.0), 1.0)
-    return s, float(np.linalg.norm(d0 + s * b))
+    return _closest_from_dots(d0, b, float(d0 @ b), float(b @ b))
+
+
+def _norm(v: np.ndarray) -> float:
+    """The Euclidean norm of the 1-D float array ``v``: what ``np.linalg.norm`` computes for it
+    (sqrt of ``v.dot(v)``; the same bits) without its per-call overhead."""
+    return math.sqrt(float(v.dot(v)))
+
+
+def _closest_from_dots(d0: np.ndarray, b: np.ndarray, d0b: float, bb: float) -> tuple[float, float]:
+    """``segment_closest_approach`` given d0 · b and b · b."""
+    s = 0.0 if bb <= 0.0 else min(max(-d0b / bb, 0.0), 1.0)
+    return s, _norm(d0 + s * b)
 
 
 def _open_interval_below(a0: float, a1: float, a2: float) -> tuple[float, float] | None:
@@ -487,15 +497,42 @@ def segment_volume_entry(d0: np.ndarray, d1: np.ndarray, profile: VolumeProfile,
     ((3,) m, intruder minus ego) is inside ``profile`` (``radii_m``: the sum of the two bounding-sphere radii,
     for sphere profiles), or None. Strict: a path that only touches the boundary does not enter."""
     d0 = np.asarray(d0, float)
-    b = np.asarray(d1, float) - d0
-    if profile.spheres:
-        r = radii_m + profile.horizontal_m
-        iv = _open_interval_below(float(d0 @ d0) - r * r, 2.0 * float(d0 @ b), float(b @ b))
-    else:
-        h, v = profile.horizontal_m, profile.vertical_m
-        ih = _open_interval_below(float(d0[:2] @ d0[:2]) - h * h, 2.0 * float(d0[:2] @ b[:2]), float(b[:2] @ b[:2]))
-        iz = _open_interval_below(d0[2] ** 2 - v * v, 2.0 * float(d0[2] * b[2]), float(b[2] ** 2))
-        iv = None if ih is None or iz is None else (max(ih[0], iz[0]), min(ih[1], iz[1]))
+    return _SegmentDots(d0, np.asarray(d1, float) - d0).volume_entry(profile, radii_m)
+
+
+class _SegmentDots:
+    """The dot products of one segment (start ``d0``, displacement ``b``, (3,) m each) that the volume tests
+    use, each computed once however many profiles ask (the horizontal and vertical ones on first use)."""
+
+    def __init__(self, d0: np.ndarray, b: np.ndarray, d0b: float | None = None, bb: float | None = None) -> None:
+        self.d0, self.b = d0, b
+        self.d0b = float(d0 @ b) if d0b is None else d0b
+        self.bb = float(b @ b) if bb is None else bb
+        self._d0d0: float | None = None
+        self._split: tuple | None = None
+
+    def volume_entry(self, profile: VolumeProfile, radii_m: float) -> float | None:
+        """``segment_volume_entry`` of this segment."""
+        d0, b = self.d0, self.b
+        if profile.spheres:
+            if self._d0d0 is None:
+                self._d0d0 = float(d0 @ d0)
+            r = radii_m + profile.horizontal_m
+            iv = _open_interval_below(self._d0d0 - r * r, 2.0 * self.d0b, self.bb)
+        else:
+            if self._split is None:
+                self._split = (float(d0[:2] @ d0[:2]), 2.0 * float(d0[:2] @ b[:2]), float(b[:2] @ b[:2]),
+                               d0[2] ** 2, 2.0 * float(d0[2] * b[2]), float(b[2] ** 2))
+            hh0, h1, h2, vv0, v1, v2 = self._split
+            h, v = profile.horizontal_m, profile.vertical_m
+            ih = _open_interval_below(hh0 - h * h, h1, h2)
+            iz = _open_interval_below(vv0 - v * v, v1, v2)
+            iv = None if ih is None or iz is None else (max(ih[0], iz[0]), min(ih[1], iz[1]))
+        return _clip_interval(iv)
+
+
+def _clip_interval(iv: tuple[float, float] | None) -> float | None:
+    """The first s of the open interval ``iv`` inside [0, 1], or None."""
     if iv is None:
         return None
     lo, hi = max(iv[0], 0.0), min(iv[1], 1.0)
@@ -514,15 +551,22 @@ class _Approach:
         self.entry: dict[str, float | None] = dict.fromkeys(VOLUME_PROFILES)
 
     def add(self, t_s: float, rel: np.ndarray) -> None:
+        """``rel``: (3,) float m, this frame's relative position (not modified later)."""
         t0, d0 = self.prev if self.prev is not None else (t_s, rel)
-        s, dist = segment_closest_approach(d0, rel)
+        # segment_closest_approach and segment_volume_entry of (d0, rel), sharing the segment's dot products
+        b = rel - d0
+        d0b, bb = float(d0 @ b), float(b @ b)
+        s, dist = _closest_from_dots(d0, b, d0b, bb)
         if dist < self.min_m:
             self.min_m = dist
             self.t_cpa_s = t0 + s * (t_s - t0)
             self.at_cpa = d0 + s * (rel - d0)
+        dots = None
         for name, profile in VOLUME_PROFILES.items():
             if self.entry[name] is None:
-                se = segment_volume_entry(d0, rel, profile, self.radii_m)
+                if dots is None:
+                    dots = _SegmentDots(d0, b, d0b, bb)
+                se = dots.volume_entry(profile, self.radii_m)
                 if se is not None:
                     self.entry[name] = t0 + se * (t_s - t0)
         self.prev = (t_s, rel)
@@ -623,7 +667,7 @@ class DaaMonitor:
             p = np.asarray(states[oid].position_m, float)
             tally.flown.add(t, p - ego_p)
             tally.mission.add(t, p - mission_p)
-            ranges[oid] = float(np.linalg.norm(p - ego_p))
+            ranges[oid] = _norm(p - ego_p)
         if step.crash is not None and self._crash is None:
             self._crash = step.crash
 
@@ -695,14 +739,14 @@ class DaaMonitor:
         ego_v = np.asarray(frame.step.ego.velocity_mps, float)
         if self._prev_ego is not None:
             t0, p0, v0 = self._prev_ego
-            self._flown_m += float(np.linalg.norm(ego_p - p0))
-            self._peak_accel = max(self._peak_accel, float(np.linalg.norm(ego_v - v0)) / (t - t0))
+            self._flown_m += _norm(ego_p - p0)
+            self._peak_accel = max(self._peak_accel, _norm(ego_v - v0) / (t - t0))
         if self._prev_mission is not None:
-            self._mission_m += float(np.linalg.norm(mission_p - self._prev_mission))
+            self._mission_m += _norm(mission_p - self._prev_mission)
         self._prev_ego = (t, ego_p, ego_v)
         self._prev_mission = mission_p
         dev = ego_p - mission_p
-        d3, dh, dv = float(np.linalg.norm(dev)), float(np.hypot(dev[0], dev[1])), abs(float(dev[2]))
+        d3, dh, dv = _norm(dev), float(np.hypot(dev[0], dev[1])), abs(float(dev[2]))
         self._max_dev = [max(self._max_dev[0], d3), max(self._max_dev[1], dh), max(self._max_dev[2], dv)]
         self._deviations.append((t, d3))
         if frame.applied is not None:
