@@ -17,7 +17,7 @@ from sim.batch.sweep import load_sweep
 import sim  # noqa: F401
 from sim.envs.avoid import AvoidEnv, EnvArgumentError
 
-SWEEP = "default"  # the sweep of `uavtb regress default`
+SWEEP = "cc_encounters"  # the library sweep of `uavtb sweep`
 
 
 @pytest.fixture(autouse=True)
