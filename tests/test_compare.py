@@ -206,3 +206,15 @@ def test_broken_rtl_rounding_is_caught(tmp_path):
     k = p.first_mask_diff
     assert f"first differing mask at frame {k} ({k / 30:.2f} s) with {p.diff_px[k]} pixels" in text
     assert (case.out / "frames" / f"fixed_vs_rtl_frame{k:05d}.png").exists()
+
+
+def test_a_suite_target_flies_its_unique_scenario_seed_pairs():
+    from sim.batch.suite import load_suite
+    from sim.compare.cli import resolve_targets
+
+    suite = load_suite("smoke")
+    expected = list(dict.fromkeys((spec.load_scenario().name, spec.seed) for spec in suite.runs))
+    cases = resolve_targets(["smoke"], None)
+    assert [(sc.name, seed) for sc, seed in cases] == expected and len(expected) == 4
+    assert [(sc.name, seed) for sc, seed in resolve_targets(["smoke", "cc_crossing_uav"], (3, 4))] == [
+        (name, seed) for name, _ in expected for seed in (3, 4)]

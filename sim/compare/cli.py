@@ -5,7 +5,7 @@
 [--trace-format vcd|fst] [--seconds S] [--no-attribution] [--no-images] [--keep-frames] --out DIR``
 
 Each positional is a library scenario name or a YAML path; one that is neither is taken as a suite
-(``sim.batch.suite.load_suite``, imported when needed), whose unique (scenario, seed) pairs are flown with the
+(``sim.batch.suite.load_suite``), whose unique (scenario, seed) pairs are flown with the
 detectors of ``--detectors``. ``--seeds`` flies every scenario on each seed (default: the scenario's own seed, or
 the suite's seeds). Prints one line per scenario and detector as each case finishes (outcome, min separation,
 first alert's time to the closest approach), then the table; writes DIR/compare.md, compare.html, compare.json
@@ -126,6 +126,7 @@ def resolve_targets(targets: list[str], seeds: tuple[int, ...] | None) -> list[t
     """(Scenario, seed) pairs, in order, without repeats: scenarios with each of ``seeds`` (None: their own), a
     suite's unique (scenario, seed) pairs (or its scenarios with ``seeds``)."""
     from scenarios.loader import library_names, load_scenario
+    from sim.batch.suite import load_suite
 
     cases: list[tuple[object, int | None]] = []
     seen = set()
@@ -142,11 +143,6 @@ def resolve_targets(targets: list[str], seeds: tuple[int, ...] | None) -> list[t
             for seed in seeds or (None,):
                 add(sc, seed)
             continue
-        try:
-            from sim.batch.suite import load_suite
-        except ImportError:
-            raise CompareInputError(f"uavtb compare: {t}: expected a library scenario, a scenario YAML or a suite, "
-                                    f"found neither a scenario nor suite support (sim.batch.suite)") from None
         suite = load_suite(t)
         for spec in suite.runs:
             sc = spec.load_scenario()
