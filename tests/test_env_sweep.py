@@ -12,9 +12,9 @@ import warnings
 import gymnasium as gym
 import pytest
 from gymnasium.utils.env_checker import check_env, data_equivalence
-from sim.batch.sweep import load_sweep
 
 import sim  # noqa: F401
+from sim.batch.sweep import load_sweep
 from sim.envs.avoid import AvoidEnv, EnvArgumentError
 
 SWEEP = "cc_encounters"  # the library sweep of `uavtb sweep`
