@@ -24,9 +24,9 @@ venv: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/uavtb demo --out results/demo
 
-# The whole suite (under 10 minutes on 2 cores).
+# The whole suite, with the 25 slowest tests listed at the end.
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q --durations=25
 
 # Everything except the tests marked slow or rtl (a quick check while editing).
 test-fast: $(STAMP)
