@@ -183,3 +183,30 @@ def test_the_unequipped_run_is_the_same_rendered_or_physics_only():
     assert rendered.outcome == physics.outcome and rendered.ego == physics.ego
     for a, b in zip(rendered.intruders, physics.intruders, strict=True):
         assert (a.min_separation_m, a.t_cpa_s, a.volumes, a.nmac) == (b.min_separation_m, b.t_cpa_s, b.volumes, b.nmac)
+
+
+@pytest.mark.slow
+def test_a_small_sweep_reports_the_counts_it_flew_and_resumes_without_reflying(tmp_path, capsys):
+    """`uavtb sweep` end to end (oracle boxes, physics-only): sweep.json's NMAC counts are those of encounters.csv,
+    the Markdown and HTML pages carry the risk ratio and the histogram, and `--resume` flies nothing again."""
+    import csv
+
+    out = tmp_path / "sweep"
+    argv = ["sweep", "cc_encounters", "--n", "3", "--detector", "oracle", "--policy", "baseline", "--report", str(out),
+            "--no-progress"]
+    assert main(argv) == 0
+    summary = json.loads((out / "sweep.json").read_text())
+    rows = list(csv.DictReader((out / "encounters.csv").open()))
+    assert [int(r["index"]) for r in rows] == [0, 1, 2] and summary["n_flown"] == 3 and summary["n_errors"] == 0
+    rr = summary["risk_ratio"]
+    assert rr["equipped"] == sum(r["equipped_outcome"] in ("nmac", "collision") for r in rows)
+    assert rr["unequipped"] == sum(r["unequipped_outcome"] in ("nmac", "collision") for r in rows)
+    lo, hi = rr["exact_95"]
+    assert lo <= rr["ratio"] <= hi
+    page = (out / "index.html").read_text()
+    assert "risk ratio" in page and "<img" in page and "min_separation.png" in page
+    assert "risk ratio" in (out / "summary.md").read_text()
+    before = _rows(out / "results.sqlite")
+    assert main([*argv, "--resume"]) == 0
+    assert _rows(out / "results.sqlite") == before
+    assert json.loads((out / "sweep.json").read_text())["risk_ratio"] == rr

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-import html
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,6 +25,7 @@ from sim.batch.metrics import flat_metrics, format_value
 from sim.batch.store import TaskResult
 from sim.batch.sweep import RatioEstimate, Sweep, ratio_estimate
 from sim.loop.daa import AlertKind, RunMetrics
+from sim.loop.report import html_page_from_markdown
 
 
 @dataclass(frozen=True)
@@ -211,9 +211,7 @@ def write_sweep_report(sweep: Sweep, n: int, results: list[TaskResult], detector
                          f"{format_value(r.equipped.get('min_separation_m'))} | "
                          f"{format_value(r.equipped.get('first_alert_time_to_cpa_s'))} |")
     (out / "summary.md").write_text("\n".join(lines) + "\n")
-    body = "\n".join(f"<p>{html.escape(x)}</p>" if not x.startswith(("#", "!", "|")) else "" for x in lines[1:])
-    (out / "index.html").write_text(
-        f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(lines[0][2:])}</title></head><body>"
-        f"<h1>{html.escape(lines[0][2:])}</h1>{body}<img src='min_separation.png' alt='min separation'>"
-        f"<p><a href='encounters.csv'>encounters.csv</a> · <a href='summary.md'>summary.md</a></p></body></html>\n")
+    page = lines + ["", "![minimum separation](min_separation.png)", "",
+                    "[encounters.csv](encounters.csv) · [summary.md](summary.md)"]
+    (out / "index.html").write_text(html_page_from_markdown("\n".join(page) + "\n", lines[0].lstrip("# ")))
     return s

@@ -28,7 +28,7 @@ from sim.compare.core import (
     RunRecord,
 )
 from sim.loop.daa import VOLUME_PROFILES
-from sim.loop.report import plot_separation, summary_table
+from sim.loop.report import html_page_from_markdown, plot_separation, summary_table
 
 _STYLES = ("-", "--", "-.", ":")
 _COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:gray")
@@ -401,8 +401,6 @@ def overall_words(cases: Sequence[CaseResult]) -> list[str]:
 def write_report(cases: Sequence[CaseResult], config: CompareConfig, out: Path, command: str = "") -> dict[str, Path]:
     """Write ``compare.md``, ``compare.html`` and ``compare.json`` into ``out`` (and each case's plots); returns
     their paths."""
-    import markdown
-
     out.mkdir(parents=True, exist_ok=True)
     md = ["# Detector comparison in the closed loop", ""]
     if command:
@@ -441,12 +439,7 @@ def write_report(cases: Sequence[CaseResult], config: CompareConfig, out: Path, 
     text = "\n".join(md)
     md_path, html_path, json_path = out / "compare.md", out / "compare.html", out / "compare.json"
     md_path.write_text(text)
-    body = markdown.markdown(text, extensions=["tables"])
-    html_path.write_text(
-        "<!DOCTYPE html>\n<html><head><meta charset='utf-8'><title>uavtb compare</title><style>"
-        "body{font-family:sans-serif;max-width:1300px;margin:auto;padding:1em}table{border-collapse:collapse;"
-        "font-size:85%}td,th{border:1px solid #bbb;padding:2px 6px}img{max-width:100%}</style></head><body>\n"
-        + body + "\n</body></html>\n")
+    html_path.write_text(html_page_from_markdown(text, "uavtb compare"))
     json_path.write_text(json.dumps(data, indent=1, default=str) + "\n")
     return {"md": md_path, "html": html_path, "json": json_path}
 

@@ -775,3 +775,20 @@ def summary_table(rows: Sequence[Mapping[str, object]],
     out = [line([h for _, h, _ in cols]), "  ".join("-" * w for w in widths)]
     out += [line(c) for c in cells]
     return "\n".join(out)
+
+
+# ------------------------------------------------------------------------------------------------ html
+_PAGE_STYLE = ("body{font-family:sans-serif;max-width:1300px;margin:auto;padding:1em}table{border-collapse:collapse;"
+               "font-size:85%}td,th{border:1px solid #bbb;padding:2px 6px}img{max-width:100%}")
+
+
+def html_page_from_markdown(markdown_text: str, title: str) -> str:
+    """A static HTML page of a Markdown report (the ``markdown`` package, with tables): the reports of
+    ``uavtb compare`` and ``uavtb sweep`` write their ``.md`` and this page from the same text."""
+    import html
+
+    import markdown
+
+    body = markdown.markdown(markdown_text, extensions=["tables"])
+    return (f"<!DOCTYPE html>\n<html><head><meta charset='utf-8'><title>{html.escape(title)}</title><style>"
+            f"{_PAGE_STYLE}</style></head><body>\n{body}\n</body></html>\n")
