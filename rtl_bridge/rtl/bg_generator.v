@@ -50,51 +50,30 @@ module bg_generator #(
         g0_model <= in_model;
     end
 
-    // ---- G1: weight calculator + match ----
-    wire [16*K-1:0] wu;
-    wire [16*K-1:0] mo;
-    wire [16*K-1:0] vo;
-    wire            matched;
-    wire [2:0]      best;
-    wire [15:0]     w_best;
-    wire [16:0]     dbest;
-    wire [31:0]     sq_best;
-    wire [19:0]     wsum;
+    // ---- G1: weight calculator + match (pipelined, WLAT clocks); the side data waits beside it ----
+    localparam WLAT = 4;
+    wire [16*K-1:0] g1_wu;
+    wire [16*K-1:0] g1_m;
+    wire [16*K-1:0] g1_v;
+    wire            g1_matched;
+    wire [2:0]      g1_best;
+    wire [15:0]     g1_wbest;
+    wire [16:0]     g1_d;
+    wire [31:0]     g1_sq;
+    wire [19:0]     g1_sum;
     bg_weight_calculator #(.K(K)) u_weight_calculator (
-        .model(g0_model), .xs({g0_x, 8'd0}), .aw(aw), .w0(w0), .s0(s0), .d2(d2),
-        .wu(wu), .mo(mo), .vo(vo), .matched(matched), .best(best), .w_best(w_best), .d_best(dbest),
-        .sq_best(sq_best), .wsum(wsum));
-    reg            g1_valid;
-    reg  [15:0]    g1_c;
-    reg  [15:0]    g1_r;
-    reg            g1_real;
-    reg  [7:0]     g1_x;
-    reg  [16*K-1:0] g1_wu;
-    reg  [16*K-1:0] g1_m;
-    reg  [16*K-1:0] g1_v;
-    reg            g1_matched;
-    reg  [2:0]     g1_best;
-    reg  [15:0]    g1_wbest;
-    reg  [16:0]    g1_d;
-    reg  [31:0]    g1_sq;
-    reg  [19:0]    g1_sum;
-    always @(posedge clk) begin
-        if (rst) g1_valid <= 1'b0;
-        else g1_valid <= g0_valid;
-        g1_c       <= g0_c;
-        g1_r       <= g0_r;
-        g1_real    <= g0_real;
-        g1_x       <= g0_x;
-        g1_wu      <= wu;
-        g1_m       <= mo;
-        g1_v       <= vo;
-        g1_matched <= matched;
-        g1_best    <= best;
-        g1_wbest   <= w_best;
-        g1_d       <= dbest;
-        g1_sq      <= sq_best;
-        g1_sum     <= wsum;
-    end
+        .clk(clk), .model(g0_model), .xs({g0_x, 8'd0}), .aw(aw), .w0(w0), .s0(s0), .d2(d2),
+        .wu(g1_wu), .mo(g1_m), .vo(g1_v), .matched(g1_matched), .best(g1_best), .w_best(g1_wbest),
+        .d_best(g1_d), .sq_best(g1_sq), .wsum(g1_sum));
+    wire            g1_valid;
+    wire [15:0]     g1_c;
+    wire [15:0]     g1_r;
+    wire            g1_real;
+    wire [7:0]      g1_x;
+    delay_line #(.WIDTH(16 + 16 + 1 + 8), .DEPTH(WLAT)) u_g1_side (.clk(clk), .rst(rst),
+        .d({g0_c, g0_r, g0_real, g0_x}), .q({g1_c, g1_r, g1_real, g1_x}));
+    delay_line #(.WIDTH(1), .DEPTH(WLAT), .RESET(1)) u_g1_valid (.clk(clk), .rst(rst), .d(g0_valid),
+        .q(g1_valid));
 
     // ---- dividers (launched from G1) ----
     wire [AQ-1:0] alpha_q;
@@ -130,14 +109,16 @@ module bg_generator #(
     wire [19:0] rcp = d_sat ? 20'hFFFFF : rcp_q;
     reg  [15:0] m_sel;
     reg  [15:0] v_sel;
-    integer k;
+    // one loop variable per always block: a variable shared by a clocked and a combinational block has
+    // conflicting drivers in synthesis
+    integer ks;
     always @* begin
         m_sel = 16'd0;
         v_sel = 16'd0;
-        for (k = 0; k < K; k = k + 1) begin
-            if (k[2:0] == d_bidx) begin
-                m_sel = d_m[16*k +: 16];
-                v_sel = d_v[16*k +: 16];
+        for (ks = 0; ks < K; ks = ks + 1) begin
+            if (ks[2:0] == d_bidx) begin
+                m_sel = d_m[16*ks +: 16];
+                v_sel = d_v[16*ks +: 16];
             end
         end
     end
@@ -150,14 +131,15 @@ module bg_generator #(
     bg_weight_normaliser #(.K(K)) u_weight_normaliser (.wu(d_wu), .rcp(rcp), .wn(wn));
     reg  [16*K-1:0] m2;
     reg  [16*K-1:0] v2;
+    integer ku;
     always @* begin
         m2 = d_m;
         v2 = d_v;
         if (d_matched) begin
-            for (k = 0; k < K; k = k + 1) begin
-                if (k[2:0] == d_bidx) begin
-                    m2[16*k +: 16] = m_new;
-                    v2[16*k +: 16] = v_new;
+            for (ku = 0; ku < K; ku = ku + 1) begin
+                if (ku[2:0] == d_bidx) begin
+                    m2[16*ku +: 16] = m_new;
+                    v2[16*ku +: 16] = v_new;
                 end
             end
         end
@@ -170,6 +152,7 @@ module bg_generator #(
     reg  [16*K-1:0] g2_w;
     reg  [16*K-1:0] g2_m;
     reg  [16*K-1:0] g2_v;
+    integer kr;
     always @(posedge clk) begin
         if (rst) g2_valid <= 1'b0;
         else g2_valid <= dv_valid;
@@ -177,10 +160,10 @@ module bg_generator #(
         g2_r    <= d_r;
         g2_real <= d_real;
         g2_x    <= d_x;
-        for (k = 0; k < K; k = k + 1) begin
-            g2_w[16*k +: 16] <= init ? ((k == 0) ? 16'd32768 : 16'd0) : wn[16*k +: 16];
-            g2_m[16*k +: 16] <= init ? {d_x, 8'd0} : m2[16*k +: 16];
-            g2_v[16*k +: 16] <= init ? s0 : v2[16*k +: 16];
+        for (kr = 0; kr < K; kr = kr + 1) begin
+            g2_w[16*kr +: 16] <= init ? ((kr == 0) ? 16'd32768 : 16'd0) : wn[16*kr +: 16];
+            g2_m[16*kr +: 16] <= init ? {d_x, 8'd0} : m2[16*kr +: 16];
+            g2_v[16*kr +: 16] <= init ? s0 : v2[16*kr +: 16];
         end
     end
 

@@ -35,11 +35,27 @@ module cmc_interpolator #(
     localparam [15:0] W16 = W[15:0];
     localparam [15:0] H16 = H[15:0];
 
-    // ---- S stage: model word or fill ----
+    // ---- S stage: model word or fill, registered (the pixel line buffer's block RAM output and the fill/select
+    // multiplexers get a clock of their own, apart from the x stage's multiply-add) ----
     reg  [7:0]    xfill_hold;
     wire [7:0]    xfill = (t_c < W16) ? ((t_r < H16) ? t_px : t_plb) : xfill_hold;
     wire [MW-1:0] fill_word = {K{s0, xfill, 8'd0, w0}};
-    wire [MW-1:0] s_cur = t_inrange ? mem_rd_data : fill_word;
+    reg           s_valid;
+    reg  [15:0]   s_c;
+    reg  [15:0]   s_r;
+    reg  [7:0]    s_plb;
+    reg  [MW-1:0] s_cur;
+    always @(posedge clk) begin
+        if (rst) s_valid <= 1'b0;
+        else s_valid <= t_valid;
+        if (t_valid) begin
+            xfill_hold <= xfill;
+            s_c        <= t_c;
+            s_r        <= t_r;
+            s_plb      <= t_plb;
+            s_cur      <= t_inrange ? mem_rd_data : fill_word;
+        end
+    end
 
     // ---- x stage ----
     reg  [MW-1:0] s_prev;
@@ -58,13 +74,12 @@ module cmc_interpolator #(
     reg  [MW-1:0] x_sx;
     always @(posedge clk) begin
         if (rst) x_valid <= 1'b0;
-        else x_valid <= t_valid && (t_c != 16'd0);
-        if (t_valid) begin
-            xfill_hold <= xfill;
+        else x_valid <= s_valid && (s_c != 16'd0);
+        if (s_valid) begin
             s_prev     <= s_cur;
-            xu_prev    <= t_plb;
-            x_c        <= t_c - 16'd1;
-            x_r        <= t_r;
+            xu_prev    <= s_plb;
+            x_c        <= s_c - 16'd1;
+            x_r        <= s_r;
             x_xu       <= xu_prev;
             x_sx       <= bypass ? s_cur : sx_lerp;
         end
@@ -94,21 +109,39 @@ module cmc_interpolator #(
             y_sx <= x_sx;
         end
     end
+    // the line buffer's block RAM output is registered once more before the y multiply-add
+    reg           z_valid;
+    reg  [15:0]   z_c;
+    reg  [15:0]   z_r;
+    reg  [7:0]    z_xu;
+    reg  [MW-1:0] z_up;
+    reg  [MW-1:0] z_sx;
+    always @(posedge clk) begin
+        if (rst) z_valid <= 1'b0;
+        else z_valid <= y_valid;
+        if (y_valid) begin
+            z_c  <= y_c;
+            z_r  <= y_r;
+            z_xu <= y_xu;
+            z_up <= slb_q;
+            z_sx <= y_sx;
+        end
+    end
     wire [MW-1:0] my_lerp;
     generate
         for (j = 0; j < 3 * K; j = j + 1) begin : g_ly
-            cmc_lerp u_lerp (.f(fy), .a(slb_q[16*j +: 16]), .b(y_sx[16*j +: 16]), .y(my_lerp[16*j +: 16]));
+            cmc_lerp u_lerp (.f(fy), .a(z_up[16*j +: 16]), .b(z_sx[16*j +: 16]), .y(my_lerp[16*j +: 16]));
         end
     endgenerate
     always @(posedge clk) begin
         if (rst) m_valid <= 1'b0;
-        else m_valid <= y_valid;
-        if (y_valid) begin
-            m_c     <= y_c;
-            m_r     <= y_r;
-            m_real  <= (y_c < W16) && (y_r < H16);
-            m_x     <= y_xu;
-            m_model <= bypass ? y_sx : my_lerp;
+        else m_valid <= z_valid;
+        if (z_valid) begin
+            m_c     <= z_c;
+            m_r     <= z_r;
+            m_real  <= (z_c < W16) && (z_r < H16);
+            m_x     <= z_xu;
+            m_model <= bypass ? z_sx : my_lerp;
         end
     end
 endmodule

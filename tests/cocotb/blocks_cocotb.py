@@ -124,7 +124,7 @@ async def _interp_run(dut, rng, fx, fy, bypass):
             if _u(dut.ip_m_valid):
                 got.append((_u(dut.ip_m_c), _u(dut.ip_m_r), _u(dut.ip_m_real), _u(dut.ip_m_x), _u(dut.ip_m_model)))
     dut.ip_t_valid.value = 0
-    for _ in range(5):
+    for _ in range(12):  # drain: more than the interpolator's latency
         await RisingEdge(dut.clk)
         await FallingEdge(dut.clk)
         if _u(dut.ip_m_valid):
@@ -189,7 +189,7 @@ async def gmm_update_matches_golden(dut):
     got_wr, got_bg = [], []
     n_in = 0
     tail = 0
-    while tail < 40:
+    while tail < 80:  # drain: more than the generator's latency
         if n_in == len(cases):
             tail += 1
         if n_in < len(cases) and rng.random() < 0.9:
