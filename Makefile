@@ -41,7 +41,7 @@ lint: $(STAMP)
 	$(BIN)/python -m rtl_bridge.lint
 
 synth: $(STAMP)
-	$(BIN)/uavtb synth --json results/synth.json
+	$(BIN)/uavtb synth --pnr --json results/synth.json
 
 clean:
 	rm -rf $(VENV) results build .pytest_cache

@@ -86,27 +86,36 @@ module bg_generator #(
     wire rcp_sat   = (g1_sum <= 20'd1024);       // 2^30 / sum would not fit 20 bits
     wire [AQ-1:0] alpha_qd;
     delay_line #(.WIDTH(AQ), .DEPTH(NQ - AQ)) u_alpha_align (.clk(clk), .rst(rst), .d(alpha_q), .q(alpha_qd));
-    localparam PW = 16 + 16 + 1 + 8 + 3 * 16 * K + 1 + 3 + 17 + 32 + 1 + 1;
-    wire [PW-1:0] pay_in = {g1_c, g1_r, g1_real, g1_x, g1_wu, g1_m, g1_v, g1_matched, g1_best, g1_d, g1_sq,
-                            alpha_one, rcp_sat};
-    wire [PW-1:0] pay;
-    delay_line #(.WIDTH(PW), .DEPTH(NQ)) u_payload (.clk(clk), .rst(rst), .d(pay_in), .q(pay));
+    // payload A: what the G2 arithmetic reads, beside the divider outputs (NQ clocks); payload B: what the G2
+    // write-back reads, NQ + G2LAT clocks (G2LAT: the G2 arithmetic's latency, below)
+    localparam G2LAT = 3;
+    localparam PA = 3 * 16 * K + 3 + 17 + 32 + 1 + 1;
+    localparam PB = 16 + 16 + 1 + 8 + 2 * 16 * K + 1 + 3;
+    wire [PA-1:0] pa;
+    wire [PB-1:0] pb;
+    delay_line #(.WIDTH(PA), .DEPTH(NQ)) u_payload_a (.clk(clk), .rst(rst),
+        .d({g1_wu, g1_m, g1_v, g1_best, g1_d, g1_sq, alpha_one, rcp_sat}), .q(pa));
+    delay_line #(.WIDTH(PB), .DEPTH(NQ + G2LAT)) u_payload_b (.clk(clk), .rst(rst),
+        .d({g1_c, g1_r, g1_real, g1_x, g1_m, g1_v, g1_matched, g1_best}), .q(pb));
     wire dv_valid;
-    delay_line #(.WIDTH(1), .DEPTH(NQ), .RESET(1)) u_valid (.clk(clk), .rst(rst), .d(g1_valid), .q(dv_valid));
+    delay_line #(.WIDTH(1), .DEPTH(NQ + G2LAT), .RESET(1)) u_valid (.clk(clk), .rst(rst), .d(g1_valid),
+        .q(dv_valid));
+    wire [16*K-1:0] a_wu, a_m, a_v;
+    wire [2:0]      a_bidx;
+    wire [16:0]     a_d;
+    wire [31:0]     a_sq;
+    wire            a_one, a_sat;
+    assign {a_wu, a_m, a_v, a_bidx, a_d, a_sq, a_one, a_sat} = pa;
     wire [15:0]     d_c, d_r;
     wire            d_real;
     wire [7:0]      d_x;
-    wire [16*K-1:0] d_wu, d_m, d_v;
+    wire [16*K-1:0] d_m, d_v;
     wire            d_matched;
     wire [2:0]      d_bidx;
-    wire [16:0]     d_d;
-    wire [31:0]     d_sq;
-    wire            d_one, d_sat;
-    assign {d_c, d_r, d_real, d_x, d_wu, d_m, d_v, d_matched, d_bidx, d_d, d_sq, d_one, d_sat} = pay;
+    assign {d_c, d_r, d_real, d_x, d_m, d_v, d_matched, d_bidx} = pb;
 
-    // ---- G2: mean, variance, weight normaliser ----
-    wire [15:0] alpha = d_one ? 16'd32768 : {1'b0, alpha_qd};
-    wire [19:0] rcp = d_sat ? 20'hFFFFF : rcp_q;
+    // ---- G2: mean, variance, weight normaliser (G2LAT = 3 clocks: input registers, then the calculators'
+    // own stages; the mean calculator's result waits in two registers) ----
     reg  [15:0] m_sel;
     reg  [15:0] v_sel;
     // one loop variable per always block: a variable shared by a clocked and a combinational block has
@@ -116,19 +125,41 @@ module bg_generator #(
         m_sel = 16'd0;
         v_sel = 16'd0;
         for (ks = 0; ks < K; ks = ks + 1) begin
-            if (ks[2:0] == d_bidx) begin
-                m_sel = d_m[16*ks +: 16];
-                v_sel = d_v[16*ks +: 16];
+            if (ks[2:0] == a_bidx) begin
+                m_sel = a_m[16*ks +: 16];
+                v_sel = a_v[16*ks +: 16];
             end
         end
     end
-    wire [15:0] m_new;
+    reg  [15:0]     e_alpha;
+    reg  [19:0]     e_rcp;
+    reg  [15:0]     e_m;
+    reg  [15:0]     e_v;
+    reg  [16:0]     e_d;
+    reg  [31:0]     e_sq;
+    reg  [16*K-1:0] e_wu;
+    always @(posedge clk) begin
+        e_alpha <= a_one ? 16'd32768 : {1'b0, alpha_qd};
+        e_rcp   <= a_sat ? 20'hFFFFF : rcp_q;
+        e_m     <= m_sel;
+        e_v     <= v_sel;
+        e_d     <= a_d;
+        e_sq    <= a_sq;
+        e_wu    <= a_wu;
+    end
+    wire [15:0] m_new_c;
+    reg  [15:0] m_new_1;
+    reg  [15:0] m_new;
+    bg_mean_calculator u_mean_calculator (.m(e_m), .d(e_d), .alpha(e_alpha), .m_new(m_new_c));
+    always @(posedge clk) begin
+        m_new_1 <= m_new_c;
+        m_new   <= m_new_1;
+    end
     wire [15:0] v_new;
-    bg_mean_calculator u_mean_calculator (.m(m_sel), .d(d_d), .alpha(alpha), .m_new(m_new));
-    bg_variance_calculator u_variance_calculator (.v(v_sel), .sq(d_sq), .alpha(alpha), .min_var(min_var),
-                                                  .v_new(v_new));
+    bg_variance_calculator u_variance_calculator (.clk(clk), .v(e_v), .sq(e_sq), .alpha(e_alpha),
+                                                  .min_var(min_var), .v_new(v_new));
     wire [16*K-1:0] wn;
-    bg_weight_normaliser #(.K(K)) u_weight_normaliser (.wu(d_wu), .rcp(rcp), .wn(wn));
+    bg_weight_normaliser #(.K(K)) u_weight_normaliser (.clk(clk), .wu(e_wu), .rcp(e_rcp), .wn(wn));
     reg  [16*K-1:0] m2;
     reg  [16*K-1:0] v2;
     integer ku;
@@ -167,16 +198,27 @@ module bg_generator #(
         end
     end
 
-    // ---- G3: background calculator; model write-back ----
+    // ---- G3: background calculator (one clock of its own, then the output register); model write-back ----
     wire [15:0] bg;
-    bg_background_calculator #(.K(K)) u_background_calculator (.wn(g2_w), .m(g2_m), .bg(bg));
+    bg_background_calculator #(.K(K)) u_background_calculator (.clk(clk), .wn(g2_w), .m(g2_m), .bg(bg));
+    reg         g3_valid;
+    reg  [15:0] g3_c;
+    reg  [15:0] g3_r;
+    reg         g3_real;
+    reg  [7:0]  g3_x;
     always @(posedge clk) begin
+        if (rst) g3_valid <= 1'b0;
+        else g3_valid <= g2_valid;
+        g3_c    <= g2_c;
+        g3_r    <= g2_r;
+        g3_real <= g2_real;
+        g3_x    <= g2_x;
         if (rst) out_valid <= 1'b0;
-        else out_valid <= g2_valid;
-        out_c    <= g2_c;
-        out_r    <= g2_r;
-        out_real <= g2_real;
-        out_x    <= g2_x;
+        else out_valid <= g3_valid;
+        out_c    <= g3_c;
+        out_r    <= g3_r;
+        out_real <= g3_real;
+        out_x    <= g3_x;
         out_bg   <= bg;
     end
     integer q;

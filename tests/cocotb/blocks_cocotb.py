@@ -15,7 +15,8 @@ PX = PY = 2
 
 async def _reset(dut):
     cocotb.start_soon(Clock(dut.clk, 10, unit="ns").start())
-    for name in ("mh_in_valid", "mv_in_valid", "ip_t_valid", "bg_in_valid", "bg_init", "ip_bypass"):
+    for name in ("mh_in_valid", "mv_in_valid", "ip_t_valid", "bg_in_valid", "bg_init", "ip_bypass", "bf_start",
+                 "bf_in_valid"):
         getattr(dut, name).value = 0
     dut.rst.value = 1
     for _ in range(3):
@@ -215,3 +216,74 @@ async def gmm_update_matches_golden(dut):
     for i, ((gw, (c, bg)), (gs, wbg)) in enumerate(zip(zip(got_wr, got_bg, strict=True), want, strict=True)):
         assert golden.unpack(gw, 3) == gs, (i, golden.unpack(gw, 3), gs)
         assert (c, bg) == (i, wbg), (i, bg, wbg)
+
+
+def _bf_images(rng: random.Random, w: int, h: int) -> list[list[list[int]]]:
+    """Boundary finder stimuli: random densities, U/V merges, a comb, a spiral-like ring, isolated pixels at a
+    pitch of 2 (more regions than the 31 labels), an empty and a full frame."""
+    imgs = [[[int(rng.random() < p) for _ in range(w)] for _ in range(h)] for p in (0.15, 0.3, 0.45, 0.6, 0.75)]
+    imgs += [[[int(rng.random() < p) for _ in range(w)] for _ in range(h)] for p in (0.5, 0.55, 0.65)]
+    comb = [[int(y >= h - 2 or x % 3 == 0) for x in range(w)] for y in range(h)]
+    vees = [[int(abs((x % 8) - 3.5) > 2.5 - y * 0.6 and y < 5) for x in range(w)] for y in range(h)]
+    ring = [[int(y in (1, h - 2) and 1 <= x <= w - 2 or x in (1, w - 2) and 1 <= y <= h - 2
+                 or (y == 3 and 3 <= x <= w - 4) or (x == w - 4 and 3 <= y <= h - 3)) for x in range(w)]
+            for y in range(h)]
+    dots = [[int(x % 2 == 0 and y % 2 == 0) for x in range(w)] for y in range(h)]
+    stairs = [[int((x + y) % 5 == 0 or (x - y) % 7 == 0) for x in range(w)] for y in range(h)]
+    return imgs + [comb, vees, ring, dots, stairs, [[0] * w for _ in range(h)], [[1] * w for _ in range(h)]]
+
+
+async def _bf_clock(dut, out: dict) -> None:
+    """One clock of the boundary finder; collects boxes and the done pulse's status into ``out``."""
+    await RisingEdge(dut.clk)
+    await FallingEdge(dut.clk)
+    if _u(dut.bf_box_valid):
+        out["got"].append((_u(dut.bf_box_x0), _u(dut.bf_box_y0), _u(dut.bf_box_x1), _u(dut.bf_box_y1),
+                           _u(dut.bf_box_area)))
+    if _u(dut.bf_done):
+        out["done"], out["overflow"] = True, bool(_u(dut.bf_overflow))
+
+
+@cocotb.test()
+async def boundary_finder_matches_golden(dut):
+    """Boundary finder (W=16, H=10, 31 labels, 32 edges): boxes against an 8-connected flood fill, frame after
+    frame with random input gaps; the overflow flag whenever the regions alone exceed the labels."""
+    await _reset(dut)
+    rng = random.Random(3)
+    w, h, max_labels = 16, 10, 31
+    n_exact = n_over = 0
+    for img in _bf_images(rng, w, h):
+        min_area = rng.choice([1, 1, 2, 3])
+        dut.bf_min_area.value = min_area
+        dut.bf_start.value = 1
+        await RisingEdge(dut.clk)
+        await FallingEdge(dut.clk)
+        dut.bf_start.value = 0
+        out = {"got": [], "done": False, "overflow": False}
+        for r in range(h):
+            for c in range(w):
+                while rng.random() < 0.15:
+                    dut.bf_in_valid.value = 0
+                    await _bf_clock(dut, out)
+                dut.bf_in_valid.value = 1
+                dut.bf_in_c.value = c
+                dut.bf_in_r.value = r
+                dut.bf_in_bit.value = img[r][c]
+                await _bf_clock(dut, out)
+        dut.bf_in_valid.value = 0
+        for _ in range(5000):
+            if out["done"]:
+                break
+            await _bf_clock(dut, out)
+        assert out["done"], "no done pulse"
+        regions = golden.regions_8conn(img)
+        want = [b for b in regions if b[4] >= min_area]
+        if len(regions) > max_labels:
+            assert out["overflow"], (len(regions), "regions but no overflow")
+            n_over += 1
+        elif not out["overflow"]:
+            assert sorted(out["got"], key=lambda b: (b[1], b[0], b[3], b[2], b[4])) == want, (img, out["got"], want)
+            n_exact += 1
+        for _ in range(3):
+            await _bf_clock(dut, out)
+    assert n_exact >= 8 and n_over >= 1, (n_exact, n_over)
