@@ -1,14 +1,22 @@
-"""RTL benchmark for ``uavtb bench``: frames/s of the verilated core through the bridge at 640x480, simulated
-cycles/s, cycles per frame and per pixel at 640x480 and 1280x720, and the equivalent frame rate at 170 MHz (the
-paper's clock). ``run_benchmarks(quick)`` → {"json": {"rtl": {...}}, "table": markdown}."""
+"""RTL benchmark for ``uavtb bench``: frames/s of the verilated core through the bridge at 640x480 and its ratio to
+OpenCV MOG2 ``apply()`` on the same frames in the same run, simulated cycles/s, cycles per frame and per pixel at
+640x480 and 1280x720, and the frame rate those cycles give at the place-and-route Fmax of the 640x480 core
+(read from ``results/synth.json``, written by ``uavtb synth --pnr --json results/synth.json``; absent: not
+reported) and at 170 MHz (the paper's clock, for comparison with its 30 fps).
+``run_benchmarks(quick)`` → {"json": {"rtl": {...}}, "table": markdown}."""
 
 from __future__ import annotations
 
+import json
+import statistics
 import time
+from pathlib import Path
 
 import numpy as np
 
 from detector.types import FrameMotion
+
+SYNTH_REPORT = Path("results") / "synth.json"
 
 PAPER_CLOCK_HZ = 170e6
 PAPER_CYCLES_PER_PIXEL = 6.0
@@ -38,6 +46,7 @@ def _frames(h: int, w: int, n: int, seed: int = 0) -> list[np.ndarray]:
 
 
 def _measure(h: int, w: int, n: int) -> dict:
+    from detector.bench import _time_mog2_apply
     from rtl_bridge.detector import RtlDetector
 
     det = RtlDetector()
@@ -52,10 +61,25 @@ def _measure(h: int, w: int, n: int) -> dict:
         wall.append(time.perf_counter() - t0)
         cycles.append(d.stats.cycles)
     det.close()
+    mog2 = statistics.median(_time_mog2_apply(frames) for _ in range(3))
     cyc = float(np.mean(cycles))
-    return {"cycles_per_frame": cyc, "cycles_per_pixel": cyc / (w * h), "fps": 1.0 / float(np.median(wall)),
+    fps = 1.0 / float(np.median(wall))
+    return {"cycles_per_frame": cyc, "cycles_per_pixel": cyc / (w * h), "fps": fps,
             "sim_cycles_per_s": float(np.sum(cycles) / np.sum(wall)), "first_frame_s": t_build, "frames": n,
-            "fps_at_170mhz": PAPER_CLOCK_HZ / cyc}
+            "fps_at_170mhz": PAPER_CLOCK_HZ / cyc, "mog2_fps": mog2, "ratio_to_mog2": fps / mog2}
+
+
+def measured_fmax_mhz(path: Path = SYNTH_REPORT, width: int = 640, height: int = 480) -> float | None:
+    """The median place-and-route Fmax of the ``width`` x ``height`` core from a ``uavtb synth --pnr`` report, or
+    None when there is none (or it describes another frame size)."""
+    try:
+        rep = json.loads(path.read_text())
+        pnr = rep["pnr"]
+        if (pnr["params"]["width"], pnr["params"]["height"]) != (width, height):
+            return None
+        return float(pnr["fmax_mhz"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
 
 
 def run_benchmarks(quick: bool) -> dict:
@@ -74,7 +98,13 @@ def run_benchmarks(quick: bool) -> dict:
         "paper_fps_at_170mhz_1280x720": PAPER_CLOCK_HZ / (PAPER_CYCLES_PER_PIXEL * 1280 * 720),
         "fps_1280x720": hd["fps"],
     }}
+    fmax = measured_fmax_mhz()
+    j["rtl"].update({"fps_640x480_vs_mog2": vga["ratio_to_mog2"], "mog2_fps_640x480": vga["mog2_fps"],
+                     "fmax_mhz_640x480_pnr": fmax,
+                     "fps_at_fmax_640x480": None if fmax is None else fmax * 1e6 / vga["cycles_per_frame"]})
     r = j["rtl"]
+    at_fmax = ("run `uavtb synth --pnr --json results/synth.json`" if fmax is None else
+               f"{r['fps_at_fmax_640x480']:.0f} (Fmax {fmax:.1f} MHz, LFE5U-85F, place and route)")
     table = "\n".join([
         "| RTL core (verilated) | 640x480 | 1280x720 |",
         "|---|---:|---:|",
@@ -82,7 +112,10 @@ def run_benchmarks(quick: bool) -> dict:
         f"| cycles per pixel (paper: 6) | {r['cycles_per_pixel']:.4f} | {r['cycles_per_pixel_1280x720']:.4f} |",
         f"| equivalent fps at 170 MHz (paper: 30 at 720p) | {r['fps_at_170mhz_640x480']:.0f} | "
         f"{r['fps_at_170mhz_1280x720']:.0f} |",
+        f"| frames/s at the measured Fmax | {at_fmax} | |",
         f"| bridge frames/s (simulation) | {r['fps_640x480']:.1f} | {r['fps_1280x720']:.1f} |",
+        f"| bridge vs OpenCV MOG2 apply() (same frames, same run) | {r['fps_640x480_vs_mog2']:.3f}x "
+        f"(MOG2 {r['mog2_fps_640x480']:.0f} frames/s) | |",
         f"| simulated cycles/s | {r['sim_cycles_per_s'] / 1e6:.2f} M | {hd['sim_cycles_per_s'] / 1e6:.2f} M |",
     ])
     return {"json": j, "table": table}

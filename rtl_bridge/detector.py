@@ -24,15 +24,17 @@ from rtl_bridge.build import CoreConfig, default_table_bits, load
 class RtlCore:
     """One verilated core instance (one VerilatedContext + model + external memory), for frames of (H, W).
 
-    ``run(gray, fr)`` → (mask (H, W) bool, boxes tuple[Box] sorted, cycles int). ``close()`` calls the model's
-    final(); the object is also a context manager.
+    ``run(gray, fr)`` → (mask (H, W) bool, boxes tuple[Box] sorted, cycles int). ``model()``: the GMM state the
+    last frame wrote to the external memory. ``close()`` calls the model's final(); the object is also a context
+    manager. ``power_up_seed``: 0 = the core's registers and memories and the external memory start at zero;
+    otherwise at pseudo-random values from this seed (then the harness's reset), as hardware without initialisation.
     """
 
-    def __init__(self, cfg: CoreConfig, regs: CoreRegisters):
+    def __init__(self, cfg: CoreConfig, regs: CoreRegisters, power_up_seed: int = 0):
         self.cfg = cfg
         self.regs = regs
         mod = load(cfg)
-        self._h = mod.Harness()
+        self._h = mod.Harness(int(power_up_seed) & 0xFFFFFFFF)
         self._h.configure(regs.alpha_w_q15, regs.w0_q15, regs.s0_q4, regs.min_var_q4, regs.d2_q4, regs.t_q8,
                           regs.min_area_px)
         self.n_labels_last = 0
@@ -58,6 +60,17 @@ class RtlCore:
         out = [Box(int(b[0]), int(b[1]), int(b[2]), int(b[3]), int(b[4])) for b in boxes]
         out.sort(key=lambda b: (b.y0, b.x0, b.y1, b.x1, b.area_px))
         return mask.astype(bool), tuple(out), int(cycles)
+
+    def model(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(w Q1.15, m Q8.8, s² Q12.4), each (H, W, K) uint16: the words the last frame wrote to the external
+        memory (as FixedPointGmmDetector.model())."""
+        a = self._h.model()
+        return a[..., 0].copy(), a[..., 1].copy(), a[..., 2].copy()
+
+    def inject_eol_fault(self, row: int) -> None:
+        """For the next frame only, move row ``row``'s end-of-line flag one pixel early: the core must flag a
+        protocol error (run() raises)."""
+        self._h.set_eol_fault(int(row))
 
     def trace_open(self, path: str | Path) -> None:
         self._h.trace_open(str(path))
@@ -160,6 +173,13 @@ class RtlDetector:
             self._core.close()
             self._core = None
             self._shape = None
+
+    def model(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The core's GMM state after the last frame, read from the external memory model: (w, m, s²), each
+        (H, W, K) uint16 (compare FixedPointGmmDetector.model())."""
+        if self._core is None:
+            raise ValueError(f"{self.name}: expected a model, found none (no frame processed)")
+        return self._core.model()
 
     def __del__(self):
         try:

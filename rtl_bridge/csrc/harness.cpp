@@ -60,14 +60,34 @@ void get_port(const T& port, uint32_t* w) {
 
 class Harness {
 public:
-    Harness() : ctx_(std::make_unique<VerilatedContext>()) {
+    // power_up_seed: 0 = every register and memory of the core starts at zero; otherwise they start at pseudo-random
+    // values from this seed (the core is verilated with --x-initial unique), as on an FPGA or ASIC without
+    // initialisation, before the reset below.
+    explicit Harness(uint32_t power_up_seed = 0) : ctx_(std::make_unique<VerilatedContext>()) {
         ctx_->debug(0);
-        ctx_->randReset(0);
+        if (power_up_seed != 0) {
+            ctx_->randReset(2);
+            ctx_->randSeed(static_cast<int>(power_up_seed & 0x7FFFFFFFu));
+        } else {
+            ctx_->randReset(0);
+        }
 #ifdef UAVTB_TRACE
         ctx_->traceEverOn(true);
 #endif
         top_ = std::make_unique<Vuavmod_core>(ctx_.get(), "core");
         mem_.assign(static_cast<size_t>(2) * kW * kH * kWords, 0u);
+        if (power_up_seed != 0) {  // the external memory powers up random too
+            uint32_t r = power_up_seed | 1u;
+            for (auto& v : mem_) {
+                r ^= r << 13;
+                r ^= r >> 17;
+                r ^= r << 5;
+                v = r;
+            }
+            // keep the words' unused top bits at zero, as the core writes them
+            if (kWordBits % 32)
+                for (size_t i = kWords - 1; i < mem_.size(); i += kWords) v_mask(mem_[i]);
+        }
         pending_.assign(kWords, 0u);
         top_->clk = 0;
         top_->rst = 1;
@@ -135,7 +155,9 @@ public:
                 if (valid) {
                     top_->pix_data = px[idx];
                     top_->pix_sof = idx == 0;
-                    top_->pix_eol = (idx % kW) == kW - 1;
+                    // eol_fault_row_: this row's end-of-line flag is moved one pixel early (a protocol error)
+                    const int64_t row = idx / kW, col = idx % kW;
+                    top_->pix_eol = row == eol_fault_row_ ? col == kW - 2 : col == kW - 1;
                 } else {
                     top_->pix_sof = 0;
                     top_->pix_eol = 0;
@@ -153,6 +175,7 @@ public:
                 if (accept) ++idx;
                 if (top_->mem_wr_en) {
                     const uint32_t a = top_->mem_wr_addr;
+                    last_wr_bank_ = static_cast<int>((a >> kPixW) & 1u);
                     get_port(top_->mem_wr_data, wr);
                     uint32_t* dst = word_ptr(a, bank_mask);
                     for (int i = 0; i < kWords; ++i) dst[i] = wr[i];
@@ -195,6 +218,7 @@ public:
                 dump();
             }
         }
+        eol_fault_row_ = -1;
         if (!done)
             throw std::runtime_error("run_frame: the core did not finish the frame within " +
                                      std::to_string(max_cycles) + " cycles");
@@ -207,6 +231,30 @@ public:
         for (size_t i = 0; i < boxes.size(); ++i) out.mutable_data()[i] = boxes[i];
         return py::make_tuple(mask, out, cycles, static_cast<bool>(top_->proto_err),
                               static_cast<bool>(top_->overflow), static_cast<int>(top_->n_labels));
+    }
+
+    // The next frame only: move the end-of-line flag of row `row` one pixel early (exercises proto_err).
+    void set_eol_fault(int row) {
+        check_open();
+        eol_fault_row_ = row;
+    }
+
+    // The GMM model the last frame wrote to the external memory: (H, W, K, 3) uint16, [..., 0] weight Q1.15,
+    // [..., 1] mean Q8.8, [..., 2] variance Q12.4.
+    py::array_t<uint16_t> model() const {
+        check_open();
+        if (last_wr_bank_ < 0) throw std::runtime_error("model: no frame has been written yet");
+        py::array_t<uint16_t> out({kH, kW, kK, 3});
+        uint16_t* o = out.mutable_data();
+        const uint32_t* base = mem_.data() + static_cast<size_t>(last_wr_bank_) * kW * kH * kWords;
+        for (int64_t i = 0; i < static_cast<int64_t>(kW) * kH; ++i) {
+            const uint32_t* wd = base + i * kWords;
+            for (int f = 0; f < 3 * kK; ++f) {  // field f (16 bits) of the word: k = f / 3, quantity f % 3
+                const int bit = 16 * f;
+                o[i * 3 * kK + f] = static_cast<uint16_t>(wd[bit / 32] >> (bit % 32));
+            }
+        }
+        return out;
     }
 
     void trace_open(const std::string& path) {
@@ -257,6 +305,7 @@ private:
         top_->eval();
         ctx_->timeInc(1);
     }
+    static void v_mask(uint32_t& v) { v &= (1u << (kWordBits % 32)) - 1u; }
     void dump() {
 #ifdef UAVTB_TRACE
         if (tfp_) tfp_->dump(ctx_->time());
@@ -277,6 +326,8 @@ private:
     std::vector<uint32_t> mem_;
     std::vector<uint32_t> pending_;
     int64_t total_cycles_ = 0;
+    int64_t eol_fault_row_ = -1;
+    int last_wr_bank_ = -1;
 };
 
 }  // namespace
@@ -287,9 +338,11 @@ PYBIND11_MODULE(UAVTB_MODNAME, m) {
     m.attr("H") = kH;
     m.attr("K") = kK;
     py::class_<Harness>(m, "Harness")
-        .def(py::init<>())
+        .def(py::init<uint32_t>(), py::arg("power_up_seed") = 0u)
         .def("configure", &Harness::configure)
         .def("run_frame", &Harness::run_frame)
+        .def("set_eol_fault", &Harness::set_eol_fault)
+        .def("model", &Harness::model)
         .def("trace_open", &Harness::trace_open)
         .def("trace_close", &Harness::trace_close)
         .def("close", &Harness::close)

@@ -65,7 +65,8 @@ module cmc_gmm_memory_controller #(
                    && (sc <= W16) && (sr <= H16) && !init;
     wire [PIXW-1:0] rd_idx = rowbase[PIXW-1:0] + scol[PIXW-1:0];
     wire signed [31:0] iy32 = {{14{iy[17]}}, iy};
-    wire signed [31:0] rowbase0 = (iy32 - 32'sd1) * W32;
+    reg  signed [31:0] rowbase0;             // (I_y - 1) * W, registered (I_y is static during a frame)
+    always @(posedge clk) rowbase0 <= (iy32 - 32'sd1) * W32;
 
     always @(posedge clk) begin
         if (rst) begin

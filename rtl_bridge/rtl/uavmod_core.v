@@ -65,10 +65,29 @@ module uavmod_core #(
     reg  signed [23:0] dy_r;
     reg               bypass_r;
     reg               init_r;
-    wire signed [17:0] ix, iy;
-    wire [7:0]         fx, fy;
-    cmc_decomposition_unit u_du_x (.d(dx_r), .bypass(bypass_r), .i_part(ix), .f_part(fx));
-    cmc_decomposition_unit u_du_y (.d(dy_r), .bypass(bypass_r), .i_part(iy), .f_part(fy));
+    wire signed [17:0] ix_c, iy_c;
+    wire [7:0]         fx_c, fy_c;
+    cmc_decomposition_unit u_du_x (.d(dx_r), .bypass(bypass_r), .i_part(ix_c), .f_part(fx_c));
+    cmc_decomposition_unit u_du_y (.d(dy_r), .bypass(bypass_r), .i_part(iy_c), .f_part(fy_c));
+    // the decomposition is registered, and the frame's blocks start two clocks after the frame registers are
+    // latched (start_d): I, f and the memory controller's first row address (its own register) are settled by then
+    reg  signed [17:0] ix, iy;
+    reg  [7:0]         fx, fy;
+    reg                start_1;
+    reg                start_d;
+    always @(posedge clk) begin
+        ix <= ix_c;
+        iy <= iy_c;
+        fx <= fx_c;
+        fy <= fy_c;
+        if (rst) begin
+            start_1 <= 1'b0;
+            start_d <= 1'b0;
+        end else begin
+            start_1 <= start;
+            start_d <= start_1;
+        end
+    end
     always @(posedge clk) begin
         if (rst) begin
             running <= 1'b0;
@@ -77,7 +96,7 @@ module uavmod_core #(
             init_r  <= 1'b1;
         end else begin
             start <= 1'b0;
-            if (!running && !start && pix_valid && pix_sof) begin
+            if (!running && pix_valid && pix_sof) begin
                 running  <= 1'b1;
                 start    <= 1'b1;
                 dx_r     <= frm_dx;
@@ -100,7 +119,7 @@ module uavmod_core #(
     wire            g_wr_en;
     wire [48*K-1:0] g_wr_data;
     cmc_gmm_memory_controller #(.W(W), .H(H), .K(K), .PX(PX), .PY(PY), .PIXW(PIXW)) u_gmm_memory_controller (
-        .clk(clk), .rst(rst), .start(start), .ix(ix), .iy(iy), .init(init_r), .bank(bank),
+        .clk(clk), .rst(rst), .start(start_d), .ix(ix), .iy(iy), .init(init_r), .bank(bank),
         .pix_valid(pix_valid), .pix_ready(pix_ready), .pix_data(pix_data), .pix_sof(pix_sof), .pix_eol(pix_eol),
         .proto_err(proto_err), .mem_rd_en(mem_rd_en), .mem_rd_addr(mem_rd_addr), .t_valid(t_valid), .t_c(t_c),
         .t_r(t_r), .t_inrange(t_inrange), .t_px(t_px), .t_plb(t_plb), .scan_done(scan_done),
@@ -131,7 +150,7 @@ module uavmod_core #(
 
     // ---- object finder ----
     object_finder #(.W(W), .H(H), .N(N), .LB(LB), .EB(EB)) u_object_finder (
-        .clk(clk), .rst(rst), .start(start), .fg_enable(!init_r), .t(cfg_t), .min_area(cfg_min_area),
+        .clk(clk), .rst(rst), .start(start_d), .fg_enable(!init_r), .t(cfg_t), .min_area(cfg_min_area),
         .in_valid(b_valid), .in_c(b_c), .in_r(b_r), .in_real(b_real), .in_x(b_x), .in_bg(b_bg),
         .mask_valid(mask_valid), .mask_bit(mask_bit), .box_valid(box_valid), .box_x0(box_x0), .box_y0(box_y0),
         .box_x1(box_x1), .box_y1(box_y1), .box_area(box_area), .done(frame_done), .overflow(overflow),

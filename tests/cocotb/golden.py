@@ -65,3 +65,29 @@ def gmm_update(gs: list[tuple[int, int, int]], x: int, aw: int, w0: int, s0: int
     wn = [min((wi * rcp + (1 << 14)) >> 15, U16) for wi in wu]
     bg = min((sum(wn[i] * m[i] for i in range(k)) + (1 << 14)) >> 15, U16)
     return list(zip(wn, m, v, strict=True)), bg
+
+
+def regions_8conn(bits: list[list[int]]) -> list[tuple[int, int, int, int, int]]:
+    """The 8-connected regions of a binary image (rows of 0/1) by flood fill: (x0, y0, x1, y1, area) each, box
+    inclusive, sorted by (y0, x0, y1, x1, area) (the order the driver sorts the boundary finder's boxes in)."""
+    h, w = len(bits), len(bits[0])
+    seen = [[False] * w for _ in range(h)]
+    out = []
+    for y in range(h):
+        for x in range(w):
+            if not bits[y][x] or seen[y][x]:
+                continue
+            seen[y][x] = True
+            stack = [(x, y)]
+            x0, y0, x1, y1, area = x, y, x, y, 0
+            while stack:
+                cx, cy = stack.pop()
+                area += 1
+                x0, y0, x1, y1 = min(x0, cx), min(y0, cy), max(x1, cx), max(y1, cy)
+                for ny in (cy - 1, cy, cy + 1):
+                    for nx in (cx - 1, cx, cx + 1):
+                        if 0 <= ny < h and 0 <= nx < w and bits[ny][nx] and not seen[ny][nx]:
+                            seen[ny][nx] = True
+                            stack.append((nx, ny))
+            out.append((x0, y0, x1, y1, area))
+    return sorted(out, key=lambda b: (b[1], b[0], b[3], b[2], b[4]))

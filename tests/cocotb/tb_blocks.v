@@ -1,5 +1,5 @@
-// Block-level test wrapper: the horizontal median filter, the interpolator and the GMM background generator side
-// by side (one verilated build for the three cocotb tests). Ports are the blocks' ports with a prefix.
+// Block-level test wrapper: the median filters, the interpolator, the GMM background generator and the boundary
+// finder side by side (one verilated build for the cocotb tests). Ports are the blocks' ports with a prefix.
 module tb_blocks (
     input  wire         clk,
     input  wire         rst,
@@ -60,7 +60,23 @@ module tb_blocks (
     output wire [7:0]   bg_out_x,
     output wire [15:0]  bg_out_bg,
     output wire         bg_wr_en,
-    output wire [143:0] bg_wr_data
+    output wire [143:0] bg_wr_data,
+    // of_boundary_finder (W = 16, H = 10, LB = EB = 5: 31 labels, 32 edges)
+    input  wire         bf_start,
+    input  wire         bf_in_valid,
+    input  wire [15:0]  bf_in_c,
+    input  wire [15:0]  bf_in_r,
+    input  wire         bf_in_bit,
+    input  wire [23:0]  bf_min_area,
+    output wire         bf_box_valid,
+    output wire [15:0]  bf_box_x0,
+    output wire [15:0]  bf_box_y0,
+    output wire [15:0]  bf_box_x1,
+    output wire [15:0]  bf_box_y1,
+    output wire [23:0]  bf_box_area,
+    output wire         bf_done,
+    output wire         bf_overflow,
+    output wire [4:0]   bf_n_labels
 );
     of_median_h #(.W(16), .N(5)) u_mh (.clk(clk), .rst(rst), .in_valid(mh_in_valid), .in_c(mh_in_c),
         .in_r(mh_in_r), .in_bit(mh_in_bit), .out_valid(mh_out_valid), .out_c(mh_out_c), .out_r(mh_out_r),
@@ -77,4 +93,8 @@ module tb_blocks (
         .in_real(bg_in_real), .in_x(bg_in_x), .in_model(bg_in_model), .out_valid(bg_out_valid), .out_c(bg_out_c),
         .out_r(bg_out_r), .out_real(bg_out_real), .out_x(bg_out_x), .out_bg(bg_out_bg), .wr_en(bg_wr_en),
         .wr_data(bg_wr_data));
+    of_boundary_finder #(.W(16), .H(10), .LB(5), .EB(5)) u_bf (.clk(clk), .rst(rst), .start(bf_start),
+        .in_valid(bf_in_valid), .in_c(bf_in_c), .in_r(bf_in_r), .in_bit(bf_in_bit), .min_area(bf_min_area),
+        .box_valid(bf_box_valid), .box_x0(bf_box_x0), .box_y0(bf_box_y0), .box_x1(bf_box_x1), .box_y1(bf_box_y1),
+        .box_area(bf_box_area), .done(bf_done), .overflow(bf_overflow), .n_labels(bf_n_labels));
 endmodule
