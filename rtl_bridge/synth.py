@@ -178,7 +178,7 @@ def _run_tool(cmd: list[str], cwd: Path, what: str, timeout_s: float, expect: Pa
     return r.stdout + r.stderr
 
 
-def run_synth(cfg: SynthConfig | None = None, timeout_s: float = 900.0) -> dict:
+def run_synth(cfg: SynthConfig | None = None, timeout_s: float = 3600.0) -> dict:
     """Synthesise the core for xc6v; returns the report dict (configuration, per block, total, paper figures,
     seconds)."""
     cfg = (cfg or SynthConfig()).resolved()
