@@ -231,11 +231,16 @@ PNR_TARGET_MHZ = 100.0
 
 
 def _path_blocks(path: list[dict]) -> list[str]:
-    """Source files (module names) the nets of a nextpnr critical path come from, in path order, deduplicated."""
+    """Source files (module names) the nets of a nextpnr critical path come from, in path order, deduplicated. The
+    design's files are read by relative name; Yosys' own techmap cells (absolute paths into its share folder, e.g.
+    ``/share/lattice/arith_map_ccu2c.v``) are left out."""
     out: list[str] = []
     for seg in path:
         for src in seg.get("sources", []):
-            mod = Path(src.split(":")[0]).stem
+            file = src.split(":")[0]
+            if file.startswith("/"):
+                continue
+            mod = Path(file).stem
             if mod and (not out or out[-1] != mod):
                 out.append(mod)
     return out
