@@ -178,6 +178,13 @@ def _run_tool(cmd: list[str], cwd: Path, what: str, timeout_s: float, expect: Pa
     return r.stdout + r.stderr
 
 
+def _yosys_script(names: list[str], cfg: SynthConfig, synth_command: str) -> str:
+    """The Yosys script of one synthesis of the core: read the sources, set the configuration's parameters,
+    ``synth_command``, then the cell statistics into ``stat.json``."""
+    return "; ".join(["read_verilog -defer " + " ".join(names), cfg.chparam(), "hierarchy -check -top uavmod_core",
+                      synth_command, "tee -q -o stat.json stat -json"])
+
+
 def run_synth(cfg: SynthConfig | None = None, timeout_s: float = 3600.0) -> dict:
     """Synthesise the core for xc6v; returns the report dict (configuration, per block, total, paper figures,
     seconds)."""
@@ -187,13 +194,7 @@ def run_synth(cfg: SynthConfig | None = None, timeout_s: float = 3600.0) -> dict
     with tempfile.TemporaryDirectory(prefix="uavtb-synth-") as td:
         tdir = Path(td)
         names = _copy_sources(tdir)
-        script = "; ".join([
-            "read_verilog -defer " + " ".join(names),
-            cfg.chparam(),
-            "hierarchy -check -top uavmod_core",
-            "synth_xilinx -family xc6v -top uavmod_core",
-            "tee -q -o stat.json stat -json",
-        ])
+        script = _yosys_script(names, cfg, "synth_xilinx -family xc6v -top uavmod_core")
         _run_tool(cmd + ["-q", "-p", script], tdir, "yosys synth_xilinx", timeout_s, tdir / "stat.json")
         stat = json.loads((tdir / "stat.json").read_text())
     per_module, _ = parse_stat(stat)
@@ -283,13 +284,7 @@ def run_pnr(cfg: SynthConfig | None = None, seeds: tuple[int, ...] = PNR_SEEDS, 
     with tempfile.TemporaryDirectory(prefix="uavtb-pnr-") as td:
         tdir = Path(td)
         names = _copy_sources(tdir)
-        script = "; ".join([
-            "read_verilog -defer " + " ".join(names),
-            cfg.chparam(),
-            "hierarchy -check -top uavmod_core",
-            "synth_ecp5 -top uavmod_core -json core.json",
-            "tee -q -o stat.json stat -json",
-        ])
+        script = _yosys_script(names, cfg, "synth_ecp5 -top uavmod_core -json core.json")
         say("yosys synth_ecp5")
         _run_tool(yosys + ["-q", "-p", script], tdir, "yosys synth_ecp5", timeout_s, tdir / "core.json")
         stat = json.loads((tdir / "stat.json").read_text())
