@@ -350,7 +350,7 @@ def format_pnr(rep: dict) -> str:
         cp = s["critical_path"]
         if cp:
             rows.append(f"seed {s['seed']}: critical path {cp['delay_ns']:.2f} ns, {cp['logic_levels']} logic "
-                        f"levels, through {' → '.join(cp['blocks']) or '?'}")
+                        f"levels, through {' → '.join(cp['blocks']) or 'cells ' + cp['from_cell'] + ' → ' + cp['to_cell']}")
     rows.append(f"place and route took {rep['seconds']} s")
     return "\n".join(rows)
 
