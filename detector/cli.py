@@ -56,15 +56,24 @@ def _detector_name(text: str) -> str:
     return names[0]
 
 
-def non_negative_int(text: str) -> int:
-    """argparse type: an integer >= 0 (shared by every ``uavtb`` subcommand that takes a count or a seed)."""
+def _int_at_least(text: str, minimum: int, expected: str) -> int:
     try:
         v = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, found {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, found {v}")
+        raise argparse.ArgumentTypeError(f"expected {expected}, found {text!r}") from None
+    if v < minimum:
+        raise argparse.ArgumentTypeError(f"expected {expected}, found {v}")
     return v
+
+
+def non_negative_int(text: str) -> int:
+    """argparse type: an integer >= 0 (shared by every ``uavtb`` subcommand that takes a count or a seed)."""
+    return _int_at_least(text, 0, "an integer >= 0")
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1 (worker and encounter counts)."""
+    return _int_at_least(text, 1, "a positive integer")
 
 
 def add_commands(subparsers) -> None:

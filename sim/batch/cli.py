@@ -16,6 +16,7 @@ import argparse
 import time
 from pathlib import Path
 
+from detector.cli import positive_int
 from detector.errors import UavtbError
 from detector.progress import add_progress_flag, progress_enabled
 
@@ -24,20 +25,10 @@ class BatchInputError(UavtbError, ValueError):
     """A batch argument is wrong: names it, the expected and the found value."""
 
 
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, found {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, found {text!r}")
-    return v
-
-
 def _add_batch_args(p: argparse.ArgumentParser) -> None:
     from sim.batch.executor import BACKENDS
 
-    p.add_argument("--workers", type=_positive_int, default=1, metavar="N", help="parallel workers (default 1)")
+    p.add_argument("--workers", type=positive_int, default=1, metavar="N", help="parallel workers (default 1)")
     p.add_argument("--backend", choices=BACKENDS, default="process",
                    help="process: local processes (spawn; default); ray: Ray tasks (RAY_ADDRESS for a cluster)")
     p.add_argument("--report", type=Path, default=None, metavar="DIR",
@@ -63,7 +54,7 @@ def add_commands(sub) -> None:
 
     p = sub.add_parser("sweep", help="fly a Monte Carlo encounter sweep unequipped and equipped; risk ratio")
     p.add_argument("sweep", metavar="SWEEP_FILE", help="library sweep name (scenarios/sweeps) or YAML path")
-    p.add_argument("--n", type=_positive_int, required=True, metavar="N", help="encounters 0..N-1")
+    p.add_argument("--n", type=positive_int, required=True, metavar="N", help="encounters 0..N-1")
     p.add_argument("--detector", type=detector_name, default="sw-carry", metavar="NAME",
                    help="detector of the equipped runs (default sw-carry)")
     p.add_argument("--policy", default="baseline", metavar="NAME",
