@@ -507,3 +507,181 @@ def step_interp_rows(w, m, v, w2, m2, v2, frame, bw, i_x, i_y, f_x, f_y, alpha_w
                 b = _gmm_update_pixel(w2, m2, v2, r, c, x, k_n, alpha_w, d2, w0, s0_sq, min_var)
                 bw[r, c] = 1 if abs(x - b) > t else 0
         cur, nxt = nxt, cur
+
+
+# ------------------------------------------------------------------------- sub-pixel registered matching (sw-subpix)
+# sw-subpix moves the model exactly as sw-carry (whole cells along the homography, the remainder carried per cell),
+# so the model is never resampled. What changes is where it is read and written: a cell learns the frame sampled at
+# the scene point it describes (bilinear in the fresh frame, never accumulated), and a pixel is compared with the
+# background read at its own position (bilinear between the cells around it). Both sides are then registered to the
+# sub-pixel; sw-carry compares a pixel with a cell that describes a point up to half a pixel away.
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _frame_at(frame, x, y, wmax, hmax):
+    """The frame (H, W) uint8 sampled bilinearly at (x, y) px (column, row), clamped to the pixel centres; float64."""
+    x = min(max(x, 0.0), wmax)
+    y = min(max(y, 0.0), hmax)
+    c0 = int(x)
+    r0 = int(y)
+    c1 = c0 + 1 if c0 + 1 <= wmax else c0
+    r1 = r0 + 1 if r0 + 1 <= hmax else r0
+    fx = x - c0
+    fy = y - r0
+    top = np.float64(frame[r0, c0]) + fx * (np.float64(frame[r0, c1]) - np.float64(frame[r0, c0]))
+    bot = np.float64(frame[r1, c0]) + fx * (np.float64(frame[r1, c1]) - np.float64(frame[r1, c0]))
+    return top + fy * (bot - top)
+
+
+_F32_ZERO = np.float32(0.0)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _lerp3(a_minus, a_0, a_plus, o):
+    """Linear interpolation at ``o`` px (|o| <= 1) from the sample ``a_0``, between its neighbours at -1 and +1,
+    float32: only one of the two terms is non-zero, so it is exact and needs no branch (selects vectorise)."""
+    pos = o if o > _F32_ZERO else _F32_ZERO
+    neg = -o if o < _F32_ZERO else _F32_ZERO
+    return a_0 + pos * (a_plus - a_0) + neg * (a_minus - a_0)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _bilinear_clamped(img, x, y):
+    """``img`` (H, W) (H, W >= 2) sampled bilinearly at (x, y) px (column, row), clamped to the pixel centres;
+    float64. The border rows and columns use it; the interior takes ``_lerp3`` on the 3 × 3 neighbourhood."""
+    h, wd = img.shape
+    x = min(max(x, 0.0), np.float64(wd - 1))
+    y = min(max(y, 0.0), np.float64(h - 1))
+    c0 = min(int(x), wd - 2)
+    r0 = min(int(y), h - 2)
+    fx = x - c0
+    top = np.float64(img[r0, c0]) + fx * (np.float64(img[r0, c0 + 1]) - np.float64(img[r0, c0]))
+    bot = np.float64(img[r0 + 1, c0]) + fx * (np.float64(img[r0 + 1, c0 + 1]) - np.float64(img[r0 + 1, c0]))
+    return top + (y - r0) * (bot - top)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _neighbourhood_at(up, mid, down, j, ox, oy):
+    """The image at (c + ox, r + oy), |ox|, |oy| <= 1, of the interior pixel c = j + 1 of row r, given the rows
+    r - 1, r, r + 1 (``up``, ``mid``, ``down``, 1-D): bilinear from the 3 × 3 neighbourhood, and |∂/∂x| + |∂/∂y|
+    there (central differences, per pixel). Indices j, j + 1, j + 2 are non-negative by construction, so numba
+    drops the negative-index handling and LLVM vectorises the callers' loops (float32 arithmetic: the model's
+    precision; in float64 with min/max the same loop ran about 7× slower)."""
+    u = _lerp3(np.float32(up[j]), np.float32(up[j + 1]), np.float32(up[j + 2]), ox)
+    m = _lerp3(np.float32(mid[j]), np.float32(mid[j + 1]), np.float32(mid[j + 2]), ox)
+    d = _lerp3(np.float32(down[j]), np.float32(down[j + 1]), np.float32(down[j + 2]), ox)
+    grad = np.float32(0.5) * (abs(np.float32(mid[j + 2]) - np.float32(mid[j])) + abs(d - u))
+    return _lerp3(u, m, d, oy), grad
+
+
+@njit(cache=True, nogil=True)
+def _subpix_decide_row(frame, background, off_x, off_y, bw, r, t, t_grad_px):
+    """sw-subpix's BW of row ``r`` (eq. 9 read at the pixel): pixel (c, r) sits at (c - off_x, r - off_y) on the
+    grid of model cells (the cells around it carry about the same offset, |offset| <= 0.5), so B there is the
+    bilinear of the cells' backgrounds ``background`` (H, W) float32 (rows r - 1 .. r + 1 must be final); BW =
+    |X - B| > t + t_grad_px · (|∂B/∂x| + |∂B/∂y|), the gradients in gray levels per pixel. ``t_grad_px``: the
+    registration uncertainty in pixels (0: the plain threshold). Writes ``bw[r]`` (uint8 0/1)."""
+    h, wd = frame.shape
+    if 1 <= r < h - 1:
+        up, mid, down = background[r - 1], background[r], background[r + 1]
+        xr, oxr, oyr, bwr = frame[r, 1:], off_x[r, 1:], off_y[r, 1:], bw[r, 1:]
+        t32, g32 = np.float32(t), np.float32(t_grad_px)
+        for j in range(wd - 2):  # the interior pixels c = j + 1: contiguous loads, no branches
+            b, grad = _neighbourhood_at(up, mid, down, j, -oxr[j], -oyr[j])
+            bwr[j] = abs(np.float32(xr[j]) - b) > t32 + g32 * grad
+        _subpix_decide_edge(frame, background, off_x, off_y, bw, r, 0, t, t_grad_px)
+        _subpix_decide_edge(frame, background, off_x, off_y, bw, r, wd - 1, t, t_grad_px)
+    else:
+        for c in range(wd):
+            _subpix_decide_edge(frame, background, off_x, off_y, bw, r, c, t, t_grad_px)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _subpix_decide_edge(frame, background, off_x, off_y, bw, r, c, t, t_grad_px):
+    """``_subpix_decide_row`` at a pixel of the frame's border (the cells clamped to the frame)."""
+    gx, gy = c - np.float64(off_x[r, c]), r - np.float64(off_y[r, c])
+    b = _bilinear_clamped(background, gx, gy)
+    grad = (abs(_bilinear_clamped(background, gx + 0.5, gy) - _bilinear_clamped(background, gx - 0.5, gy))
+            + abs(_bilinear_clamped(background, gx, gy + 0.5) - _bilinear_clamped(background, gx, gy - 0.5)))
+    bw[r, c] = abs(np.float64(frame[r, c]) - b) > t + t_grad_px * grad
+
+
+@njit(cache=True, nogil=True)
+def _subpix_sample_row(frame, off_x2, off_y2, r, xs):
+    """X̃ of row ``r``: the frame sampled bilinearly at each cell's described point (c + off_x2, r + off_y2)
+    (clamped to the pixel centres at the border), into ``xs`` (W,) float32."""
+    h, wd = frame.shape
+    if 1 <= r < h - 1:
+        up, mid, down = frame[r - 1], frame[r], frame[r + 1]
+        oxr, oyr, xsr = off_x2[r, 1:], off_y2[r, 1:], xs[1:]
+        for j in range(wd - 2):
+            xsr[j] = _neighbourhood_at(up, mid, down, j, oxr[j], oyr[j])[0]
+        xs[0] = _bilinear_clamped(frame, np.float64(off_x2[r, 0]), r + np.float64(off_y2[r, 0]))
+        xs[wd - 1] = _bilinear_clamped(frame, wd - 1 + np.float64(off_x2[r, wd - 1]),
+                                       r + np.float64(off_y2[r, wd - 1]))
+    else:
+        for c in range(wd):
+            xs[c] = _bilinear_clamped(frame, c + np.float64(off_x2[r, c]), r + np.float64(off_y2[r, c]))
+
+
+@njit(cache=True, nogil=True)
+def step_subpix(w, m, v, w2, m2, v2, off_x, off_y, off_x2, off_y2, frame, background, bw, hm, alpha_w, d2, t,
+                w0, s0_sq, min_var, t_grad_px):
+    """sw-subpix, any K (frames of at least 2 × 2 px): the cells move as in ``step_field`` (``_field_row``: whole
+    cells along the homography ``hm``, the remainder carried in the offset field); each cell then learns X̃, the
+    frame sampled at the point it describes (``_subpix_sample_row``); an uncovered cell starts from (w0, X̃, s0²).
+    Writes (w2, m2, v2, off_x2, off_y2), each cell's background B (eq. 8) into ``background`` (H, W) float32 and
+    the BW image ``bw`` read at the pixels (``_subpix_decide_row``, one row behind the update)."""
+    h, wd, k_n = w.shape
+    src, qx, qy, xs = np.empty(wd, np.int32), np.empty(wd), np.empty(wd), np.empty(wd, np.float32)
+    wf, mf, vf = w.reshape(-1, k_n), m.reshape(-1, k_n), v.reshape(-1, k_n)
+    for r in range(h):
+        _field_row(hm, off_x, off_y, off_x2, off_y2, r, src, qx, qy)
+        _subpix_sample_row(frame, off_x2, off_y2, r, xs)
+        for c in range(wd):
+            x = np.float64(xs[c])
+            s = src[c]
+            if s >= 0:
+                for k in range(k_n):
+                    w2[r, c, k] = wf[s, k]
+                    m2[r, c, k] = mf[s, k]
+                    v2[r, c, k] = vf[s, k]
+            else:
+                for k in range(k_n):
+                    w2[r, c, k] = w0
+                    m2[r, c, k] = x
+                    v2[r, c, k] = s0_sq
+            background[r, c] = _gmm_update_pixel(w2, m2, v2, r, c, x, k_n, alpha_w, d2, w0, s0_sq, min_var)
+        if r >= 1:
+            _subpix_decide_row(frame, background, off_x2, off_y2, bw, r - 1, t, t_grad_px)
+    _subpix_decide_row(frame, background, off_x2, off_y2, bw, h - 1, t, t_grad_px)
+
+
+@njit(cache=True, nogil=True)
+def step_subpix3(w, m, v, w2, m2, v2, off_x, off_y, off_x2, off_y2, frame, background, bw, hm, alpha_w, d2, t,
+                 w0, s0_sq, min_var, t_grad_px):
+    """``step_subpix`` for K = 3 (same arguments and semantics)."""
+    h, wd, _ = w.shape
+    src, qx, qy, xs = np.empty(wd, np.int32), np.empty(wd), np.empty(wd), np.empty(wd, np.float32)
+    wf, mf, vf = w.reshape(-1, 3), m.reshape(-1, 3), v.reshape(-1, 3)
+    for r in range(h):
+        _field_row(hm, off_x, off_y, off_x2, off_y2, r, src, qx, qy)
+        _subpix_sample_row(frame, off_x2, off_y2, r, xs)
+        for c in range(wd):
+            x = np.float64(xs[c])
+            s = src[c]
+            if s >= 0:
+                wa, wb, wc = np.float64(wf[s, 0]), np.float64(wf[s, 1]), np.float64(wf[s, 2])
+                ma, mb, mc = np.float64(mf[s, 0]), np.float64(mf[s, 1]), np.float64(mf[s, 2])
+                va, vb, vc = np.float64(vf[s, 0]), np.float64(vf[s, 1]), np.float64(vf[s, 2])
+            else:
+                wa = wb = wc = w0
+                ma = mb = mc = x
+                va = vb = vc = s0_sq
+            wa, wb, wc, ma, mb, mc, va, vb, vc, b = _update3(x, wa, wb, wc, ma, mb, mc, va, vb, vc,
+                                                             alpha_w, d2, w0, s0_sq, min_var)
+            _store3(w2, m2, v2, r, c, wa, wb, wc, ma, mb, mc, va, vb, vc)
+            background[r, c] = b
+        if r >= 1:
+            _subpix_decide_row(frame, background, off_x2, off_y2, bw, r - 1, t, t_grad_px)
+    _subpix_decide_row(frame, background, off_x2, off_y2, bw, h - 1, t, t_grad_px)

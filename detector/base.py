@@ -81,6 +81,7 @@ def make_detector(name: str, **params) -> Detector:
 for _name, _target in {
     "sw": "detector.gmm:make_sw",
     "sw-carry": "detector.gmm:make_sw_carry",
+    "sw-subpix": "detector.gmm:make_sw_subpix",
     "gmm": "detector.gmm:make_plain_gmm",
     "mog2": "detector.baselines:Mog2Detector",
     "homo": "detector.baselines:HomographyGmmDetector",

@@ -39,7 +39,7 @@ from detector.types import (
 
 ORACLE_NAMES = frozenset({"oracle"})
 # detectors that use the motion argument (the others ignore it: their ego-motion error is not theirs to report)
-MOTION_USING = frozenset({"sw", "sw-carry", "fixed", "rtl"})
+MOTION_USING = frozenset({"sw", "sw-carry", "sw-subpix", "fixed", "rtl"})
 
 
 class MotionSource(enum.Enum):

@@ -28,6 +28,7 @@ class CompensationMode(enum.Enum):
     NONE = "none"  # plain GMM: the model never moves (the paper's "GMM based BS" row)
     INTERPOLATE = "interpolate"  # the paper: integer shift + fractional interpolation of every memory, every frame
     CARRY = "carry"  # integer shifts only (per pixel along the rotation); the fractional remainder is carried
+    SUBPIX = "subpix"  # moved as CARRY; learned from and compared with the frame at the sub-pixel position
 
 
 def split_offset(p: float) -> tuple[int, float]:
@@ -52,7 +53,8 @@ class ModifiedGmmDetector:
     """
 
     def __init__(self, params: GmmParams | None = None, *, mode: CompensationMode | str = CompensationMode.INTERPOLATE,
-                 name: str | None = None, **param_kwargs):
+                 name: str | None = None, registration_px: float = 0.0,
+                 **param_kwargs):
         if params is not None and param_kwargs:
             raise ValueError(f"ModifiedGmmDetector: expected params or keyword parameters, found both "
                              f"({sorted(param_kwargs)})")
@@ -62,8 +64,16 @@ class ModifiedGmmDetector:
         except ValueError:
             raise ValueError(f"ModifiedGmmDetector: mode: expected one of {[m.value for m in CompensationMode]}, "
                              f"found {mode!r}") from None
+        if not (math.isfinite(registration_px) and registration_px >= 0.0):
+            raise ValueError(f"ModifiedGmmDetector: registration_px: expected a finite value >= 0 (pixels), found "
+                             f"{registration_px!r}")
+        if registration_px and self.mode is not CompensationMode.SUBPIX:
+            raise ValueError(f"ModifiedGmmDetector: registration_px applies to mode 'subpix' only, found mode "
+                             f"{self.mode.value!r} with registration_px={registration_px!r}")
+        # sw-subpix: the threshold grows by registration_px x the local background gradient (gray levels per px)
+        self.registration_px = float(registration_px)
         default_names = {CompensationMode.NONE: "gmm", CompensationMode.INTERPOLATE: "sw",
-                         CompensationMode.CARRY: "sw-carry"}
+                         CompensationMode.CARRY: "sw-carry", CompensationMode.SUBPIX: "sw-subpix"}
         self.name = name or default_names[self.mode]
         self.reset()
 
@@ -74,7 +84,8 @@ class ModifiedGmmDetector:
         self._w = self._m = self._v = None
         self._w2 = self._m2 = self._v2 = None
         self._bw = None
-        # sw-carry: per model cell, the sub-pixel offset of the scene point it describes from the pixel it sits
+        self._background = None  # sw-subpix: each cell's B after this frame's update, (H, W) float32
+        # sw-carry and sw-subpix: per model cell, the sub-pixel offset of the scene point it describes from the pixel it sits
         # at in the current frame (x, y), pixels, about [-0.5, 0.5): the remainder not yet applied
         self._off_x = self._off_y = self._off_x2 = self._off_y2 = None
 
@@ -118,16 +129,22 @@ class ModifiedGmmDetector:
     def model_bytes_per_px(self) -> int:
         """Bytes of model state per pixel (w, m, s² for K Gaussians, float32; sw-carry also its two float32
         offsets), not counting the double buffer."""
-        return 3 * self.params.k * 4 + (8 if self.mode is CompensationMode.CARRY else 0)
+        return 3 * self.params.k * 4 + (8 if self._carries else 0)
+
+    @property
+    def _carries(self) -> bool:
+        return self.mode in (CompensationMode.CARRY, CompensationMode.SUBPIX)
 
     def _allocate(self, shape: tuple[int, int]) -> None:
         h, w = shape
         k = self.params.k
         self._w, self._m, self._v, self._w2, self._m2, self._v2 = (np.empty((h, w, k), np.float32) for _ in range(6))
         self._bw = np.empty((h, w), np.uint8)
-        if self.mode is CompensationMode.CARRY:
+        if self._carries:
             self._off_x, self._off_y = np.zeros((h, w), np.float32), np.zeros((h, w), np.float32)
             self._off_x2, self._off_y2 = np.empty((h, w), np.float32), np.empty((h, w), np.float32)
+        if self.mode is CompensationMode.SUBPIX:
+            self._background = np.empty((h, w), np.float32)
         self._shape = (h, w)
 
     # -- processing ----------------------------------------------------------------------------------------------
@@ -154,6 +171,13 @@ class ModifiedGmmDetector:
             step_field = _kernels.step_field3 if k3 else _kernels.step_field
             step_field(self._w, self._m, self._v, self._w2, self._m2, self._v2, self._off_x, self._off_y,
                        self._off_x2, self._off_y2, gray, self._bw, motion.homography(), *args)
+            self._off_x, self._off_x2 = self._off_x2, self._off_x
+            self._off_y, self._off_y2 = self._off_y2, self._off_y
+        elif self.mode is CompensationMode.SUBPIX:
+            step_subpix = _kernels.step_subpix3 if k3 else _kernels.step_subpix
+            step_subpix(self._w, self._m, self._v, self._w2, self._m2, self._v2, self._off_x, self._off_y,
+                        self._off_x2, self._off_y2, gray, self._background, self._bw, motion.homography(),
+                        p.alpha_w, p.d * p.d, p.t, p.w0, p.s0_sq, p.min_var, self.registration_px)
             self._off_x, self._off_x2 = self._off_x2, self._off_x
             self._off_y, self._off_y2 = self._off_y2, self._off_y
         else:
@@ -186,6 +210,13 @@ def make_sw(**params) -> ModifiedGmmDetector:
 def make_sw_carry(**params) -> ModifiedGmmDetector:
     """``sw-carry``: integer shifts only, the fractional remainder carried to the next frame (docs/algorithm.md)."""
     return ModifiedGmmDetector(mode=CompensationMode.CARRY, **params)
+
+
+def make_sw_subpix(*, registration_px: float = 0.0, **params) -> ModifiedGmmDetector:
+    """``sw-subpix``: moved as sw-carry (whole cells, remainder carried, never resampled); each cell learns the
+    frame sampled at the point it describes and each pixel is compared with the background read at its own position
+    (docs/detector.md, "sw-subpix"). ``registration_px``: see ``ModifiedGmmDetector``."""
+    return ModifiedGmmDetector(mode=CompensationMode.SUBPIX, registration_px=registration_px, **params)
 
 
 def make_plain_gmm(**params) -> ModifiedGmmDetector:

@@ -9,9 +9,11 @@ import pytest
 from detector.gmm import (
     CompensationMode,
     ModifiedGmmDetector,
+    carry_round,
     compensate_reference,
     make_sw,
     make_sw_carry,
+    make_sw_subpix,
     split_offset,
 )
 from detector.params import GmmParams
@@ -292,3 +294,156 @@ def test_sw_carry_degenerate_homography_uncovers_everything(h_bad):
     off_x, off_y = det.offset_field_px()
     assert np.isfinite(off_x).all() and np.isfinite(off_y).all()
     assert np.abs(off_x).max() <= 0.5 and np.abs(off_y).max() <= 0.5
+
+
+# ------------------------------------------------------------------------------------------------------ sw-subpix
+
+
+def _bilinear_np(img: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """``img`` (H, W) sampled bilinearly at (x, y) (column, row arrays), clamped to the pixel centres; float64."""
+    h, w = img.shape
+    img = img.astype(np.float64)
+    x = np.clip(x.astype(np.float64), 0, w - 1)
+    y = np.clip(y.astype(np.float64), 0, h - 1)
+    c0 = np.minimum(np.floor(x).astype(int), w - 2)
+    r0 = np.minimum(np.floor(y).astype(int), h - 2)
+    fx, fy = x - c0, y - r0
+    top = img[r0, c0] + fx * (img[r0, c0 + 1] - img[r0, c0])
+    bot = img[r0 + 1, c0] + fx * (img[r0 + 1, c0 + 1] - img[r0 + 1, c0])
+    return top + fy * (bot - top)
+
+
+@pytest.mark.parametrize("k", [3, 2])
+@pytest.mark.parametrize("dxdy", [(0.37, -1.62), (-2.5, 0.25), (3.0, -2.0), (0.0, 0.0), (-0.5, 0.5)])
+def test_sw_subpix_kernels_equal_staged_numpy_reference(k, dxdy):
+    """sw-subpix (K = 3 and generic K) against a numpy staging of its definition: the model moves by the whole
+    cells n = round_half_up(-d) with the remainder carried (offset n + d), each cell learns the frame sampled
+    bilinearly at the point it describes (uncovered cells start from w0, that sample, s0²), then each pixel is
+    compared with the updated background read bilinearly at its own position."""
+    rng = np.random.default_rng(11)
+    p = GmmParams(k=k)
+    w = rng.random((H, W, k)).astype(np.float32)
+    w /= w.sum(axis=2, keepdims=True)
+    base = cv2.GaussianBlur(rng.integers(0, 256, (H, W)).astype(np.float32), (0, 0), 1.0)
+    m = (base[..., None] + rng.normal(0, 20, (H, W, k))).astype(np.float32)
+    v = (rng.random((H, W, k)) * 200 + 16).astype(np.float32)
+    frame = np.clip(base + rng.normal(0, 15, (H, W)), 0, 255).astype(np.uint8)
+    dx, dy = dxdy
+    nx, ny = carry_round(-dx), carry_round(-dy)
+    off_x, off_y = np.float32(nx + dx), np.float32(ny + dy)
+    gx, gy = np.meshgrid(np.arange(W), np.arange(H))
+    x_tilde = _bilinear_np(frame, gx + off_x, gy + off_y)
+    inside = ((gx + nx >= 0) & (gx + nx < W) & (gy + ny >= 0) & (gy + ny < H))[..., None]
+    src_r, src_c = np.clip(gy + ny, 0, H - 1), np.clip(gx + nx, 0, W - 1)
+    mw = np.where(inside, w[src_r, src_c], p.w0)
+    mm = np.where(inside, m[src_r, src_c], x_tilde[..., None])
+    mv = np.where(inside, v[src_r, src_c], p.s0_sq)
+    ew, em, ev, _ = _ref_update(mw, mm, mv, x_tilde, p)
+    b_at_pixel = _bilinear_np((ew * em).sum(axis=2), gx - off_x, gy - off_y)
+    ebw = np.abs(frame - b_at_pixel) > p.t
+
+    det = make_sw_subpix(params=p)
+    det.process(frame, None)  # allocates the state and a zero offset field
+    for dst, src in zip((det._w, det._m, det._v), (w, m, v), strict=True):
+        dst[...] = src
+    det.process(frame, FrameMotion(dx, dy))
+    ow, om, ov = det.model()
+    np.testing.assert_allclose(ow, ew, atol=2e-5)
+    np.testing.assert_allclose(om, em, atol=2e-3)
+    np.testing.assert_allclose(ov, ev, atol=2e-2, rtol=1e-4)
+    fx, fy = det.offset_field_px()
+    assert np.all(fx == off_x) and np.all(fy == off_y)
+    # BW may differ only where |X - B| is within float rounding of T
+    assert np.count_nonzero(det.raw_foreground() != ebw) <= 2
+
+
+def _edge_texture(seed: int, psf_px: float) -> np.ndarray:
+    """Cloud-like blobs with sharp edges (two levels, 60 and 200) seen through a Gaussian PSF of ``psf_px``."""
+    rng = np.random.default_rng(seed)
+    t = cv2.GaussianBlur(rng.normal(0, 1, (H + 2 * MARGIN, W + 2 * MARGIN)).astype(np.float32), (0, 0), 6.0)
+    return cv2.GaussianBlur(np.where(t > 0, 200.0, 60.0).astype(np.float32), (0, 0), psf_px)
+
+
+def test_sw_subpix_registers_sharp_edges_that_sw_carry_misses():
+    """A sharp-edged texture (PSF 0.6 px) translated by sub-pixel motions: sw-carry compares each pixel with a cell
+    describing a point up to half a pixel away, and the edges become raw foreground; sw-subpix (the plain
+    threshold, registration_px = 0) reads both sides at the same sub-pixel point and gives none. With the motion's
+    sign flipped sw-subpix does give foreground (the comparison can fail)."""
+    tex = _edge_texture(3, 0.6)
+    inner = (slice(8, H - 8), slice(8, W - 8))
+    seq = [(0.0, 0.0)] + MOTIONS * 3
+
+    def raw_foreground_px(det, flip: float = 1.0) -> int:
+        cx = cy = 0.0
+        total = 0
+        for dx, dy in seq:
+            cx, cy = cx + dx, cy + dy
+            img = np.clip(np.rint(_view(tex, cx, cy)), 0, 255).astype(np.uint8)
+            det.process(img, FrameMotion(flip * dx, flip * dy))
+            total += int(det.raw_foreground()[inner].sum())
+        return total
+
+    carry, subpix = raw_foreground_px(make_sw_carry()), raw_foreground_px(make_sw_subpix())
+    assert carry > 500, carry
+    assert subpix <= 0.01 * carry, (subpix, carry)
+    assert raw_foreground_px(make_sw_subpix(), flip=-1.0) > 100
+
+
+def test_sw_subpix_follows_a_rotating_camera_on_sharp_edges():
+    """The rolling and yawing camera of the sw-carry test over the sharp-edged texture: given the rotation's
+    homography both move their cells per pixel; sw-subpix leaves about half of sw-carry's raw foreground (measured
+    0.47). Reading at the sub-pixel does not remove the rest: each cell takes the offset of the cell nearest its
+    source (docs/algorithm.md), so near the seams of the offset field a cell's recorded point can be off by up to a
+    pixel."""
+    from detector.types import CameraIntrinsics
+
+    intr = CameraIntrinsics.from_hfov(W, H, 60.0)
+    k = intr.matrix()
+    side = 3 * W
+    k_scene = np.array([[intr.fx_px, 0.0, side / 2], [0.0, intr.fy_px, side / 2], [0.0, 0.0, 1.0]])
+    rng = np.random.default_rng(4)
+    blobs = cv2.GaussianBlur(rng.normal(0, 1, (side, side)).astype(np.float32), (0, 0), 6.0)
+    tex = cv2.GaussianBlur(np.where(blobs > 0, 200.0, 60.0).astype(np.float32), (0, 0), 0.6)
+    n = 36
+    rots = [_rot(2, np.radians(0.5) * i) @ _rot(1, np.radians(0.4) * (i if i < n // 2 else n - i))
+            for i in range(n)]
+    frames = [np.clip(np.rint(cv2.warpPerspective(tex, k_scene @ r @ np.linalg.inv(k), (W, H),
+                                                  flags=cv2.INTER_CUBIC | cv2.WARP_INVERSE_MAP)), 0, 255
+                      ).astype(np.uint8) for r in rots]
+    motions = [None] + [FrameMotion.from_rotation(a.T @ b, intr) for a, b in zip(rots, rots[1:], strict=False)]
+    inner = (slice(8, H - 8), slice(8, W - 8))
+    raw = {}
+    for name, det in (("carry", make_sw_carry()), ("subpix", make_sw_subpix())):
+        raw[name] = 0
+        for img, mo in zip(frames, motions, strict=True):
+            det.process(img, mo)
+            raw[name] += int(det.raw_foreground()[inner].sum())
+    assert raw["carry"] > 300, raw
+    assert raw["subpix"] <= 0.6 * raw["carry"], raw
+
+
+def test_sw_subpix_registration_threshold_and_still_camera():
+    """registration_px raises the threshold by the local background gradient only: on the same state it can only
+    remove foreground, and where the background is flat it changes nothing. On a still camera (no motion: every
+    offset 0) sw-subpix with the plain threshold is sw-carry, model and masks."""
+    rng = np.random.default_rng(3)
+    tex = np.clip(np.rint(_view(_edge_texture(1, 0.8), 0.0, 0.0)), 0, 255).astype(np.uint8)
+    frames = [np.clip(tex + rng.normal(0, 3, tex.shape), 0, 255).astype(np.uint8) for _ in range(8)]
+    frames[-1][40:50, 20:30] = 255  # an object, over flat and textured background alike
+    masks = {}
+    for name, det in (("carry", make_sw_carry()), ("subpix", make_sw_subpix()),
+                      ("subpix-reg", make_sw_subpix(registration_px=1.0))):
+        for img in frames:
+            out = det.process(img, FrameMotion(0.0, 0.0))
+        masks[name] = (out.mask, det.raw_foreground(), det.model())
+    assert np.array_equal(masks["carry"][0], masks["subpix"][0])
+    for a, b in zip(masks["carry"][2], masks["subpix"][2], strict=True):
+        np.testing.assert_array_equal(a, b)
+    plain, reg = masks["subpix"][1], masks["subpix-reg"][1]
+    assert plain.sum() > 50 and not (reg & ~plain).any()
+    flat = cv2.morphologyEx(tex, cv2.MORPH_GRADIENT, np.ones((5, 5), np.uint8)) == 0
+    assert flat[40:50, 20:30].any() and np.array_equal(reg[flat], plain[flat])
+    with pytest.raises(ValueError, match="registration_px: expected a finite value >= 0.*found -0.5"):
+        make_sw_subpix(registration_px=-0.5)
+    with pytest.raises(ValueError, match="registration_px applies to mode 'subpix' only"):
+        ModifiedGmmDetector(mode="carry", registration_px=1.0)

@@ -13,7 +13,7 @@ from detector.params import GmmParams
 from detector.postprocess import median_1d, two_1d_median
 from detector.types import CameraFrame, FrameMotion
 
-DETECTORS = ["sw", "sw-carry", "gmm"]
+DETECTORS = ["sw", "sw-carry", "sw-subpix", "gmm"]
 
 
 @pytest.mark.parametrize("name", DETECTORS)
@@ -159,6 +159,7 @@ def test_modes_are_enum():
     assert make_detector("sw").mode is CompensationMode.INTERPOLATE
     assert make_detector("sw-carry").mode is CompensationMode.CARRY
     assert make_detector("gmm").mode is CompensationMode.NONE
+    assert make_detector("sw-subpix").mode is CompensationMode.SUBPIX
     assert make_detector("sw", params=GmmParams(k=2)).params.k == 2
 
 
