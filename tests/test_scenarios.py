@@ -5,11 +5,14 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import math
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -23,6 +26,8 @@ from scenarios.loader import (
     scenario_to_dict,
 )
 from scenarios.schema import EncounterKind, Scenario, TrajectoryType
+from sim.trajectories import NominalPath, build_trajectories
+from sim.world import STRUCTURE_CLEARANCE_M, build_world
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -36,7 +41,9 @@ CLOUDY_LIBRARY = {"crossing_uav_clouds", "bird_crossing_clouds", "yaw_sweep_cros
 #: Collision courses for the closed loop (README "Closed loop"): unequipped, each ends in an NMAC or a collision.
 COLLISION_COURSE_LIBRARY = {"cc_head_on_uav", "cc_crossing_uav", "cc_converging_uav", "cc_crow_converging",
                             "cc_goose_head_on", "cc_yaw_crossing", "cc_two_intruders"}  # fmt: skip
-EXPECTED_LIBRARY = STARTER_LIBRARY | CLOUDY_LIBRARY | COLLISION_COURSE_LIBRARY
+#: Intruders seen against textured ground and structures (README "Scenarios"): low flights, cameras looking down.
+TEXTURED_LIBRARY = {"terrain_crossing_uav", "structures_head_on_uav", "terrain_hover_yaw_bird"}
+EXPECTED_LIBRARY = STARTER_LIBRARY | CLOUDY_LIBRARY | COLLISION_COURSE_LIBRARY | TEXTURED_LIBRARY
 
 
 def test_library_has_exactly_the_starter_names_and_their_cloudy_twins():
@@ -50,6 +57,49 @@ def test_cloudy_twin_differs_from_its_starter_only_in_the_sky(name):
     same = {"name": clear.name, "description": clear.description, "source": clear.source,
             "world": dataclasses.replace(cloudy.world, clouds=False)}  # fmt: skip
     assert dataclasses.replace(cloudy, **same) == clear
+
+
+@pytest.mark.parametrize("name", sorted(TEXTURED_LIBRARY))
+def test_textured_scenarios_see_their_intruders_against_the_ground(name):
+    """The camera looks below the horizon (tilt_deg < 0; a forward flight's nose-down pitch lowers it further), so
+    the ground fills most of the frame, and at every frame time every intruder flies below the ego's nominal
+    altitude: in the image it lies below the horizon line, where its line of sight meets the ground (or a
+    structure standing on it) inside the ground plane, never the sky."""
+    sc = load_scenario(name)
+    cam = sc.ego.camera
+    assert cam.tilt_deg <= -5.0
+    f_px = (cam.width_px / 2) / math.tan(math.radians(cam.hfov_deg) / 2)
+    horizon_row_px = (cam.height_px - 1) / 2 + f_px * math.tan(math.radians(cam.tilt_deg))  # no pitch: the highest
+    assert horizon_row_px < 0.4 * cam.height_px, "at least 60 % of the rows below the horizon"
+    nominal = NominalPath(sc.ego, sc.source)
+    times_s = np.arange(0.0, sc.duration_s, 1.0 / cam.rate_hz)
+    for i, spec in enumerate(sc.intruders):
+        for traj in build_trajectories(spec, nominal, np.random.default_rng(0), sc.duration_s, key=f"intruders[{i}]"):
+            for t_s in times_s:
+                ego_m, intr_m = nominal.state(float(t_s))[0], traj.state(float(t_s))[0]
+                drop_m = ego_m[2] - intr_m[2]
+                assert drop_m > 2.0, (name, t_s, ego_m, intr_m)
+                # where the line of sight through the intruder meets the ground, from the ego
+                reach_m = np.hypot(*(intr_m - ego_m)[:2]) * ego_m[2] / drop_m
+                assert reach_m < sc.world.ground_size_m / 2 - np.hypot(*ego_m[:2]), (name, t_s, reach_m)
+
+
+def test_structures_scenario_has_structures_ahead_in_the_field_of_view():
+    """structures_head_on_uav flies among trees and buildings: dozens stand inside the camera's horizontal field of
+    view ahead at the start, none within the 25 m corridor around the ego's path (sim/world.py)."""
+    sc = load_scenario("structures_head_on_uav")
+    model = build_world(sc).model
+    names = [model.geom(i).name for i in range(model.ngeom)]
+    # one geom per structure, at its base's (x, y)
+    base_m = np.array([model.geom_pos[i] for i, n in enumerate(names)
+                       if re.fullmatch(r"tree_\d+_trunk|building_\d+|pole_\d+", n)])
+    assert len(base_m) == sum(dataclasses.astuple(sc.world.structures)[:3])
+    bearing_deg = np.degrees(np.arctan2(base_m[:, 1], base_m[:, 0]))
+    ahead = (base_m[:, 0] > 0) & (np.abs(bearing_deg) < sc.ego.camera.hfov_deg / 2)
+    assert ahead.sum() >= 30
+    path_m = np.array([NominalPath(sc.ego).state(t)[0] for t in np.linspace(0.0, sc.duration_s, 41)])
+    gap_m = np.min(np.hypot(*(path_m[None, :, :2] - base_m[:, None, :2]).transpose(2, 0, 1)), axis=1)
+    assert gap_m.min() >= STRUCTURE_CLEARANCE_M - 1e-9
 
 
 @pytest.mark.parametrize("name", sorted(EXPECTED_LIBRARY))
