@@ -1,6 +1,6 @@
 """``uavtb``: the testbed's command line (console script ``uavtb = sim.cli:main``).
 
-Subcommands here: ``scenarios``, ``export``, ``render``, ``demo``, ``bench``. Other packages add theirs through an
+Subcommands here: ``scenarios``, ``export``, ``render``, ``demo``, ``bench``, ``parallax``. Other packages add theirs through an
 ``add_commands(subparsers)`` function in ``detector/cli.py`` (``detect``, ``eval``) and ``rtl_bridge/cli.py``
 (``synth``): each adds parsers with ``subparsers.add_parser(...)`` and sets ``func`` on them
 (``parser.set_defaults(func=handler)``); ``handler(args)`` returns the exit code (None means 0).
@@ -20,7 +20,7 @@ import rtl_bridge.cli
 import sim.batch.cli
 import sim.compare.cli
 import sim.loop.cli
-from detector.cli import non_negative_int
+from detector.cli import non_negative_int, positive_int
 from detector.errors import UavtbError
 from detector.progress import add_progress_flag, progress_enabled
 
@@ -87,6 +87,12 @@ def cmd_render(args: argparse.Namespace) -> int:
     res = render_video(sc, args.out, seconds=args.seconds, seed=args.seed, progress=not args.no_progress)
     print(f"wrote video {res.video_path} ({res.n_frames} frames) and contact sheet {res.contact_sheet_path}")
     return 0
+
+
+def cmd_parallax(args: argparse.Namespace) -> int:
+    from sim.parallax import cmd_parallax as run
+
+    return run(args)
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
@@ -163,6 +169,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="fewer and shorter runs (a smoke test, noisier figures)")
     add_progress_flag(p)
     p.set_defaults(func=cmd_bench)
+
+    p = sub.add_parser("parallax", help="measure the translation parallax of recordings' background (what neither "
+                       "a rotation compensation nor a homography removes)")
+    p.add_argument("recordings", nargs="+", type=Path, metavar="RECORDING", help="simulated recording folder")
+    p.add_argument("--gap", type=positive_int, default=1, metavar="N", help="pair frames t-N and t (default 1)")
+    p.add_argument("--step", type=positive_int, default=1, metavar="M", help="every M-th pair (default 1)")
+    p.add_argument("--stride", type=positive_int, default=4, metavar="PX", help="sample every PX-th pixel (default 4)")
+    p.add_argument("--json", type=Path, default=None, metavar="FILE", help="also write the figures as JSON")
+    p.set_defaults(func=cmd_parallax)
 
     for mod in HOSTED_COMMAND_MODULES:
         mod.add_commands(sub)
