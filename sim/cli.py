@@ -177,6 +177,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--step", type=positive_int, default=1, metavar="M", help="every M-th pair (default 1)")
     p.add_argument("--stride", type=positive_int, default=4, metavar="PX", help="sample every PX-th pixel (default 4)")
     p.add_argument("--json", type=Path, default=None, metavar="FILE", help="also write the figures as JSON")
+    add_progress_flag(p)
     p.set_defaults(func=cmd_parallax)
 
     for mod in HOSTED_COMMAND_MODULES:

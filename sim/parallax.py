@@ -31,6 +31,7 @@ import cv2
 import numpy as np
 
 from detector.errors import RecordingError
+from detector.progress import progress_bar
 from detector.recording import read_recording
 from detector.types import CameraIntrinsics, CameraPose
 
@@ -211,11 +212,11 @@ class ParallaxReport:
 
 
 def measure_recording(path: str | Path, *, gap_frames: int = 1, step: int = 1, stride_px: int = 4,
-                      max_pairs: int | None = None) -> ParallaxReport:
+                      max_pairs: int | None = None, progress: bool | None = False) -> ParallaxReport:
     """Parallax figures of the recording at ``path`` (a simulated one: it needs the camera poses, the masks and
     the scenario in meta.json), over the frame pairs (t − ``gap_frames``, t) for every ``step``-th t (at most
-    ``max_pairs`` of them), on a grid of every ``stride_px``-th pixel. Raises RecordingError naming what is
-    missing."""
+    ``max_pairs`` of them), on a grid of every ``stride_px``-th pixel; ``progress``: a progress bar (None: as the
+    enclosing ``progress_enabled`` says). Raises RecordingError naming what is missing."""
     from scenarios.loader import scenario_from_dict
 
     rec = read_recording(path)
@@ -240,7 +241,8 @@ def measure_recording(path: str | Path, *, gap_frames: int = 1, step: int = 1, s
     parts: dict[str, list[np.ndarray]] = {k: [] for k in ("flow", "rot", "shift", "par", "rotshift", "homo",
                                                            "plane", "ground", "band")}
     sky_px = 0
-    with DepthRenderer(scenario) as renderer:
+    with DepthRenderer(scenario) as renderer, progress_bar(len(targets), rec.path.name, enabled=progress,
+                                                           unit="pair") as bar:
         for t in targets:
             src, dst = rec.frame(t - gap_frames), rec.frame(t, load_images=False)
             if src.pose is None or dst.pose is None:
@@ -267,6 +269,7 @@ def measure_recording(path: str | Path, *, gap_frames: int = 1, step: int = 1, s
             parts["plane"].append(homography_residual_px(x0, true, fit_on=on_ground))
             parts["ground"].append(on_ground)
             parts["band"].append(band[keep][ok])
+            bar.update(1)
     cat = {k: np.concatenate(v) for k, v in parts.items()}
     ground = cat["ground"]
     n_bg = ground.size
@@ -309,14 +312,16 @@ def format_report(r: ParallaxReport) -> str:
                 f"{100 * s.above_1_px:.1f} % |")
 
     lines += [row(label, getattr(r, key)) for key, label in _ROWS]
-    lines += [row(f"parallax, rows {a}–{b}", s) for (a, b), s in zip(r.band_rows, r.parallax_by_band, strict=True)]
+    lines += [row(f"parallax, rows {a}–{b} ({s.n} px)", s)
+              for (a, b), s in zip(r.band_rows, r.parallax_by_band, strict=True)]
     return "\n".join(lines)
 
 
 def cmd_parallax(args) -> int:
     reports = []
     for path in args.recordings:
-        r = measure_recording(path, gap_frames=args.gap, step=args.step, stride_px=args.stride)
+        r = measure_recording(path, gap_frames=args.gap, step=args.step, stride_px=args.stride,
+                              progress=not args.no_progress)
         reports.append(r)
         print(format_report(r) + "\n")
     if args.json is not None:

@@ -287,7 +287,7 @@ def test_bench_names_every_hosted_section():
 @pytest.mark.parametrize("argv", [
     ["export", "crossing_uav", "--out", "o"], ["render", "crossing_uav", "--out", "o"], ["demo"], ["bench"],
     ["detect", "rec", "--out", "o"], ["eval", "rec"], ["synth"], ["regress", "smoke"],
-    ["sweep", "cc_encounters", "--n", "1"],
+    ["sweep", "cc_encounters", "--n", "1"], ["parallax", "rec"],
 ])
 def test_every_long_command_takes_no_progress(argv):
     from sim.cli import build_parser

@@ -4,8 +4,8 @@
 # (sim/world.py STRUCTURE_CLEARANCE_M), so the ego cannot hit one; the head-on intruder flies inside that clear
 # corridor. Camera: 60 deg HFOV, tilted 5 deg down on the body, about 8.4 deg below the horizon at the ~3.4 deg
 # nose-down pitch of 4 m/s cruise: the horizon near row 160 of 480, buildings and tree crowns around it.
-# Parallax: trees (6-16 m) and buildings (4-18 m) stand off the ground plane, 25-200 m from the camera; the ego's
-# translation moves each at its own rate, which no image shift nor any single homography removes.
+# Parallax: trees (6-16 m) and buildings (4-18 m) stand off the ground plane; the ego's translation moves each at
+# its own rate, which no image shift nor any single homography removes (`uavtb parallax`, README "Scenarios").
 schema_version: 1
 name: structures_head_on_uav
 description: Head-on small UAV, 4 m/s each way, 4 m below a low ego (18 m AGL) flying among trees and buildings, passing 4 m aside at t = 7 s.

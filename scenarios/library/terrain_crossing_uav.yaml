@@ -3,9 +3,9 @@
 # ego-motion moves background texture under the intruder (README "Scenarios", textured backgrounds).
 # Camera: 60 deg HFOV, tilted 10 deg down on the body, i.e. about 15 deg below the horizon at the ~5 deg nose-down
 # pitch of 5 m/s cruise: the horizon line sits near row cy - f*tan(15 deg) ~ 92 of 480, below it the ground.
-# Parallax: the ground is a plane 35 m below the camera, 50-140 m away across most of the frame; the ego's
-# translation (0.17 m per frame) moves it by up to a few px per frame at the bottom of the frame, which no single
-# image shift and no rotation homography remove (a plane homography would); measured in docs/detector.md.
+# Parallax: the ground is a plane 35 m below the camera; the ego's translation (0.17 m per frame) moves it by about
+# 1-1.5 px per frame in the bottom quarter of the frame, which no single image shift and no rotation homography
+# remove (the plane's homography does): measured by `uavtb parallax`, README "Scenarios", textured backgrounds.
 schema_version: 1
 name: terrain_crossing_uav
 description: Small UAV crossing from the left at 90 deg, 6 m below a low ego (5 m/s, 35 m AGL, camera 15 deg below the horizon), seen against farmland.

@@ -1,8 +1,8 @@
 # The ego hovers 40 m above farmland and sweeps its yaw +-16 deg at 20 deg/s, the camera looking 25 deg down so the
 # ground fills the whole frame, while a crow crosses right to left 30 m ahead and 7 m below (README "Scenarios",
 # textured backgrounds). The image motion is almost all rotation: the camera sits 0.1 m from the yaw axis and the
-# turbulence drifts the hover by centimetres per frame, so the parallax is a small fraction of a pixel per frame
-# (measured in docs/detector.md). The case where a compensation from the gyro alone (a rotation homography
+# turbulence drifts the hover by millimetres per frame, so the parallax is a few hundredths of a pixel per frame
+# (`uavtb parallax`, README "Scenarios"). The case where a compensation from the gyro alone (a rotation homography
 # K R K^-1) can match a feature homography.
 schema_version: 1
 name: terrain_hover_yaw_bird
