@@ -208,7 +208,16 @@ class ParallaxReport:
     parallax_by_band: tuple[Spread, ...]
 
     def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        """The report as plain JSON types; figures of an empty selection (NaN) are None."""
+
+        def clean(x):
+            if isinstance(x, dict):
+                return {k: clean(v) for k, v in x.items()}
+            if isinstance(x, list | tuple):
+                return [clean(v) for v in x]
+            return None if isinstance(x, float) and math.isnan(x) else x
+
+        return clean(dataclasses.asdict(self))
 
 
 def measure_recording(path: str | Path, *, gap_frames: int = 1, step: int = 1, stride_px: int = 4,
@@ -325,5 +334,5 @@ def cmd_parallax(args) -> int:
         reports.append(r)
         print(format_report(r) + "\n")
     if args.json is not None:
-        args.json.write_text(json.dumps([r.to_dict() for r in reports], indent=1) + "\n")
+        args.json.write_text(json.dumps([r.to_dict() for r in reports], indent=1, allow_nan=False) + "\n")
     return 0

@@ -4,6 +4,7 @@ true flow against the frames themselves."""
 
 from __future__ import annotations
 
+import json
 import math
 
 import cv2
@@ -89,22 +90,28 @@ def test_too_few_correspondences_give_nan():
 
 @pytest.mark.render
 @pytest.mark.slow
-def test_measured_on_a_recording_the_depth_and_the_flow_are_the_frames(tmp_path):
-    """A 0.4 s export of terrain_crossing_uav (a camera looking down at farmland, no structures): the rendered depth
-    is the ground plane's wherever the ground is seen, a homography removes the parallax, and the true flow predicts
-    the next frame better than the rotation alone."""
+def test_measured_on_a_recording_the_depth_and_the_flow_are_the_frames(tmp_path, capsys):
+    """A 0.4 s export of terrain_crossing_uav (a camera looking down at farmland, no structures), measured by
+    `uavtb parallax`: the rendered depth is the ground plane's wherever the ground is seen, the parallax grows
+    towards the bottom of the frame, a homography removes it, and the true flow predicts the next frame better than
+    the rotation alone."""
     from scenarios.loader import load_scenario
+    from sim.cli import main
     from sim.export import export_recording
-    from sim.parallax import DepthRenderer, format_report, measure_recording
+    from sim.parallax import DepthRenderer
 
     out = tmp_path / "rec"
     export_recording(load_scenario("terrain_crossing_uav"), out, seconds=0.4, progress=False)
-    report = measure_recording(out, stride_px=8)
-    assert report.pairs == 12 and report.off_plane_fraction < 0.01  # depth = the ground plane's
-    assert 0.1 < report.sky_fraction < 0.4
-    assert report.parallax.p50_px > 0.2 and report.parallax_by_band[3].p50_px > 2 * report.parallax_by_band[1].p50_px
-    assert report.homography_residual.p99_px < 0.01
-    assert "| parallax (left by the rotation) |" in format_report(report)
+    figures = tmp_path / "parallax.json"
+    assert main(["parallax", str(out), "--stride", "8", "--json", str(figures), "--no-progress"]) == 0
+    assert "| parallax (left by the rotation) |" in capsys.readouterr().out
+    (report,) = json.loads(figures.read_text())
+    assert report["pairs"] == 12 and report["off_plane_fraction"] < 0.01  # depth = the ground plane's
+    assert report["parallax_off_plane"]["p50_px"] is None  # nothing off the plane: no figure (strict JSON)
+    assert 0.1 < report["sky_fraction"] < 0.4
+    bands = report["parallax_by_band"]
+    assert report["parallax"]["p50_px"] > 0.2 and bands[3]["p50_px"] > 2 * bands[1]["p50_px"]
+    assert report["homography_residual"]["p99_px"] < 0.01
 
     rec = read_recording(out)
     f0, f1 = rec.frame(5), rec.frame(6)
