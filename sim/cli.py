@@ -1,8 +1,8 @@
 """``uavtb``: the testbed's command line (console script ``uavtb = sim.cli:main``).
 
-Subcommands here: ``scenarios``, ``export``, ``render``, ``demo``, ``bench``, ``parallax``. Other packages add theirs through an
-``add_commands(subparsers)`` function in ``detector/cli.py`` (``detect``, ``eval``) and ``rtl_bridge/cli.py``
-(``synth``): each adds parsers with ``subparsers.add_parser(...)`` and sets ``func`` on them
+Subcommands here: ``scenarios``, ``export``, ``render``, ``demo``, ``bench``, ``parallax``. Other packages add
+theirs through an ``add_commands(subparsers)`` function in ``detector/cli.py`` (``detect``, ``eval``) and
+``rtl_bridge/cli.py`` (``synth``): each adds parsers with ``subparsers.add_parser(...)`` and sets ``func`` on them
 (``parser.set_defaults(func=handler)``); ``handler(args)`` returns the exit code (None means 0).
 
 Every ``UavtbError`` (detector/errors.py: scenario, recording, missing dependency, render backend, RTL build) is

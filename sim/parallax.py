@@ -182,7 +182,8 @@ class ParallaxReport:
     less its median (rotation compensation plus one best shift); ``homography_residual``: what the least-squares
     homography of the true correspondences leaves. ``*_ground`` / ``*_off_plane``: on the ground plane and off it
     (structures); ``ground_homography_residual_off_plane``: what the homography of the ground plane (fitted to the
-    ground pixels only, as a RANSAC fit to features on a mostly-ground view settles on) leaves on the structures; ``parallax_by_band``: the parallax per row band (top to bottom, rows given by ``band_rows``).
+    ground pixels only, as a RANSAC fit to features on a mostly-ground view settles on) leaves on the structures;
+    ``parallax_by_band``: the parallax per row band (top to bottom, rows given by ``band_rows``).
     ``sky_fraction``: of the non-intruder pixels, those that see the sky; ``off_plane_fraction``: of the
     background pixels, those that see structures."""
 
