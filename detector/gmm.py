@@ -46,15 +46,16 @@ def carry_round(p_acc: float) -> int:
 class ModifiedGmmDetector:
     """GMM background subtraction with ego-motion compensation of the model (Cho et al. 2018, eqs. 1–17).
 
-    Parameters: ``params`` (GmmParams) or its fields as keywords; ``mode`` a CompensationMode (or its value).
-    ``process(frame, motion)``: frame (H, W) uint8 or a CameraFrame; motion the background shift since the previous
+    Parameters: ``params`` (GmmParams) or its fields as keywords; ``mode`` a CompensationMode (or its value);
+    ``registration_px`` (mode SUBPIX only): BW is |X - B| > T + registration_px · (|∂B/∂x| + |∂B/∂y|), the
+    gradient in gray levels per pixel, so an edge of the background that the model is off by a fraction of a pixel
+    does not become foreground (0: the plain threshold). ``process(frame, motion)``: frame (H, W) uint8 or a CameraFrame; motion the background shift since the previous
     frame in pixels (FrameMotion; None = 0). Returns Detections with the median-filtered mask (H, W) bool and the
     boxes of its 8-connected regions of at least ``min_area_px`` pixels.
     """
 
     def __init__(self, params: GmmParams | None = None, *, mode: CompensationMode | str = CompensationMode.INTERPOLATE,
-                 name: str | None = None, registration_px: float = 0.0,
-                 **param_kwargs):
+                 name: str | None = None, registration_px: float = 0.0, **param_kwargs):
         if params is not None and param_kwargs:
             raise ValueError(f"ModifiedGmmDetector: expected params or keyword parameters, found both "
                              f"({sorted(param_kwargs)})")
@@ -70,7 +71,6 @@ class ModifiedGmmDetector:
         if registration_px and self.mode is not CompensationMode.SUBPIX:
             raise ValueError(f"ModifiedGmmDetector: registration_px applies to mode 'subpix' only, found mode "
                              f"{self.mode.value!r} with registration_px={registration_px!r}")
-        # sw-subpix: the threshold grows by registration_px x the local background gradient (gray levels per px)
         self.registration_px = float(registration_px)
         default_names = {CompensationMode.NONE: "gmm", CompensationMode.INTERPOLATE: "sw",
                          CompensationMode.CARRY: "sw-carry", CompensationMode.SUBPIX: "sw-subpix"}
@@ -84,7 +84,7 @@ class ModifiedGmmDetector:
         self._w = self._m = self._v = None
         self._w2 = self._m2 = self._v2 = None
         self._bw = None
-        self._background = None  # sw-subpix: each cell's B after this frame's update, (H, W) float32
+        self._background = None  # sw-subpix: each cell's B before this frame's update, (H, W) float32
         # sw-carry and sw-subpix: per model cell, the sub-pixel offset of the scene point it describes from the pixel it sits
         # at in the current frame (x, y), pixels, about [-0.5, 0.5): the remainder not yet applied
         self._off_x = self._off_y = self._off_x2 = self._off_y2 = None
@@ -139,7 +139,7 @@ class ModifiedGmmDetector:
         h, w = shape
         k = self.params.k
         self._w, self._m, self._v, self._w2, self._m2, self._v2 = (np.empty((h, w, k), np.float32) for _ in range(6))
-        self._bw = np.empty((h, w), np.uint8)
+        self._bw = np.zeros((h, w), np.uint8)  # the first frame writes no BW: raw_foreground() is then all 0
         if self._carries:
             self._off_x, self._off_y = np.zeros((h, w), np.float32), np.zeros((h, w), np.float32)
             self._off_x2, self._off_y2 = np.empty((h, w), np.float32), np.empty((h, w), np.float32)
@@ -212,10 +212,14 @@ def make_sw_carry(**params) -> ModifiedGmmDetector:
     return ModifiedGmmDetector(mode=CompensationMode.CARRY, **params)
 
 
-def make_sw_subpix(*, registration_px: float = 0.0, **params) -> ModifiedGmmDetector:
+SUBPIX_REGISTRATION_PX = 2.0  # chosen on the library's cloudy twins and clear-sky scenarios (docs/detector.md)
+
+
+def make_sw_subpix(*, registration_px: float = SUBPIX_REGISTRATION_PX, **params) -> ModifiedGmmDetector:
     """``sw-subpix``: moved as sw-carry (whole cells, remainder carried, never resampled); each cell learns the
     frame sampled at the point it describes and each pixel is compared with the background read at its own position
-    (docs/detector.md, "sw-subpix"). ``registration_px``: see ``ModifiedGmmDetector``."""
+    (docs/detector.md, "sw-subpix"); the threshold grows by ``registration_px`` × the background's gradient there
+    (see ``ModifiedGmmDetector``; 0 gives the plain threshold T)."""
     return ModifiedGmmDetector(mode=CompensationMode.SUBPIX, registration_px=registration_px, **params)
 
 

@@ -318,8 +318,9 @@ def _bilinear_np(img: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
 def test_sw_subpix_kernels_equal_staged_numpy_reference(k, dxdy):
     """sw-subpix (K = 3 and generic K) against a numpy staging of its definition: the model moves by the whole
     cells n = round_half_up(-d) with the remainder carried (offset n + d), each cell learns the frame sampled
-    bilinearly at the point it describes (uncovered cells start from w0, that sample, s0²), then each pixel is
-    compared with the updated background read bilinearly at its own position."""
+    bilinearly at the point it describes (uncovered cells start from w0, that sample, s0²), and each pixel is
+    compared with the moved model's background before the update, read bilinearly at its own position (the plain
+    threshold, registration_px = 0)."""
     rng = np.random.default_rng(11)
     p = GmmParams(k=k)
     w = rng.random((H, W, k)).astype(np.float32)
@@ -339,10 +340,10 @@ def test_sw_subpix_kernels_equal_staged_numpy_reference(k, dxdy):
     mm = np.where(inside, m[src_r, src_c], x_tilde[..., None])
     mv = np.where(inside, v[src_r, src_c], p.s0_sq)
     ew, em, ev, _ = _ref_update(mw, mm, mv, x_tilde, p)
-    b_at_pixel = _bilinear_np((ew * em).sum(axis=2), gx - off_x, gy - off_y)
-    ebw = np.abs(frame - b_at_pixel) > p.t
+    b_before = (mw * mm).sum(axis=2) / mw.sum(axis=2)
+    ebw = np.abs(frame - _bilinear_np(b_before, gx - off_x, gy - off_y)) > p.t
 
-    det = make_sw_subpix(params=p)
+    det = make_sw_subpix(params=p, registration_px=0.0)
     det.process(frame, None)  # allocates the state and a zero offset field
     for dst, src in zip((det._w, det._m, det._v), (w, m, v), strict=True):
         dst[...] = src
@@ -383,18 +384,18 @@ def test_sw_subpix_registers_sharp_edges_that_sw_carry_misses():
             total += int(det.raw_foreground()[inner].sum())
         return total
 
-    carry, subpix = raw_foreground_px(make_sw_carry()), raw_foreground_px(make_sw_subpix())
+    carry, subpix = raw_foreground_px(make_sw_carry()), raw_foreground_px(make_sw_subpix(registration_px=0.0))
     assert carry > 500, carry
     assert subpix <= 0.01 * carry, (subpix, carry)
-    assert raw_foreground_px(make_sw_subpix(), flip=-1.0) > 100
+    assert raw_foreground_px(make_sw_subpix(registration_px=0.0), flip=-1.0) > 100
 
 
 def test_sw_subpix_follows_a_rotating_camera_on_sharp_edges():
     """The rolling and yawing camera of the sw-carry test over the sharp-edged texture: given the rotation's
-    homography both move their cells per pixel; sw-subpix leaves about half of sw-carry's raw foreground (measured
-    0.47). Reading at the sub-pixel does not remove the rest: each cell takes the offset of the cell nearest its
-    source (docs/algorithm.md), so near the seams of the offset field a cell's recorded point can be off by up to a
-    pixel."""
+    homography both move their cells per pixel. The sub-pixel read alone (registration_px = 0) leaves about 0.7 of
+    sw-carry's raw foreground: each cell takes the offset of the cell nearest its source (docs/algorithm.md), so
+    near the seams of the offset field a cell's recorded point can be off by up to a pixel. The default threshold,
+    grown with the background's gradient, leaves about 2 %."""
     from detector.types import CameraIntrinsics
 
     intr = CameraIntrinsics.from_hfov(W, H, 60.0)
@@ -413,30 +414,31 @@ def test_sw_subpix_follows_a_rotating_camera_on_sharp_edges():
     motions = [None] + [FrameMotion.from_rotation(a.T @ b, intr) for a, b in zip(rots, rots[1:], strict=False)]
     inner = (slice(8, H - 8), slice(8, W - 8))
     raw = {}
-    for name, det in (("carry", make_sw_carry()), ("subpix", make_sw_subpix())):
+    for name, det in (("carry", make_sw_carry()), ("subpix", make_sw_subpix(registration_px=0.0)),
+                      ("default", make_sw_subpix())):
         raw[name] = 0
         for img, mo in zip(frames, motions, strict=True):
             det.process(img, mo)
             raw[name] += int(det.raw_foreground()[inner].sum())
     assert raw["carry"] > 300, raw
-    assert raw["subpix"] <= 0.6 * raw["carry"], raw
+    assert raw["subpix"] <= 0.8 * raw["carry"], raw
+    assert raw["default"] <= 0.05 * raw["carry"], raw
 
 
 def test_sw_subpix_registration_threshold_and_still_camera():
     """registration_px raises the threshold by the local background gradient only: on the same state it can only
     remove foreground, and where the background is flat it changes nothing. On a still camera (no motion: every
-    offset 0) sw-subpix with the plain threshold is sw-carry, model and masks."""
+    offset 0, so every cell learns its own pixel) sw-subpix's model is sw-carry's."""
     rng = np.random.default_rng(3)
     tex = np.clip(np.rint(_view(_edge_texture(1, 0.8), 0.0, 0.0)), 0, 255).astype(np.uint8)
     frames = [np.clip(tex + rng.normal(0, 3, tex.shape), 0, 255).astype(np.uint8) for _ in range(8)]
     frames[-1][40:50, 20:30] = 255  # an object, over flat and textured background alike
     masks = {}
-    for name, det in (("carry", make_sw_carry()), ("subpix", make_sw_subpix()),
-                      ("subpix-reg", make_sw_subpix(registration_px=1.0))):
+    for name, det in (("carry", make_sw_carry()), ("subpix", make_sw_subpix(registration_px=0.0)),
+                      ("subpix-reg", make_sw_subpix())):
         for img in frames:
             out = det.process(img, FrameMotion(0.0, 0.0))
         masks[name] = (out.mask, det.raw_foreground(), det.model())
-    assert np.array_equal(masks["carry"][0], masks["subpix"][0])
     for a, b in zip(masks["carry"][2], masks["subpix"][2], strict=True):
         np.testing.assert_array_equal(a, b)
     plain, reg = masks["subpix"][1], masks["subpix-reg"][1]

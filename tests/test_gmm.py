@@ -46,6 +46,7 @@ def test_initial_model_and_static_scene_is_quiet():
     rng = np.random.default_rng(0)
     base = rng.integers(0, 256, (30, 40)).astype(np.uint8)
     assert not det.process(base, None).mask.any()
+    assert not det.raw_foreground().any()  # the first frame writes no BW (the buffer starts zeroed)
     # the initial model (before the second frame) is w = (1, 0, 0), m = X, s² = s0²
     w, m, v = det.model()
     assert np.all(w[..., 0] == 1) and np.all(w[..., 1:] == 0)
