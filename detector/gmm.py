@@ -1,5 +1,6 @@
-"""The float GMM detectors: ``sw`` (the paper's modified GMM), ``sw-carry`` (no cumulative resampling) and ``gmm``
-(the same GMM without compensation). The algorithm, signs and index conventions are docs/algorithm.md's.
+"""The float GMM detectors: ``sw`` (the paper's modified GMM), ``sw-carry`` (no cumulative resampling),
+``sw-subpix`` (sw-carry's moves, read and learned at the sub-pixel) and ``gmm`` (the same GMM without
+compensation). The algorithm, signs and index conventions are docs/algorithm.md's.
 
 State: three (H, W, K) float32 arrays (weight w, mean m, variance s²), K contiguous per pixel, double buffered (the
 compensation reads neighbours that an in-place update would already have overwritten). Per frame one fused numba
@@ -49,7 +50,8 @@ class ModifiedGmmDetector:
     Parameters: ``params`` (GmmParams) or its fields as keywords; ``mode`` a CompensationMode (or its value);
     ``registration_px`` (mode SUBPIX only): BW is |X - B| > T + registration_px · (|∂B/∂x| + |∂B/∂y|), the
     gradient in gray levels per pixel, so an edge of the background that the model is off by a fraction of a pixel
-    does not become foreground (0: the plain threshold). ``process(frame, motion)``: frame (H, W) uint8 or a CameraFrame; motion the background shift since the previous
+    does not become foreground (0: the plain threshold).
+    ``process(frame, motion)``: frame (H, W) uint8 or a CameraFrame; motion the background shift since the previous
     frame in pixels (FrameMotion; None = 0). Returns Detections with the median-filtered mask (H, W) bool and the
     boxes of its 8-connected regions of at least ``min_area_px`` pixels.
     """
@@ -85,8 +87,8 @@ class ModifiedGmmDetector:
         self._w2 = self._m2 = self._v2 = None
         self._bw = None
         self._background = None  # sw-subpix: each cell's B before this frame's update, (H, W) float32
-        # sw-carry and sw-subpix: per model cell, the sub-pixel offset of the scene point it describes from the pixel it sits
-        # at in the current frame (x, y), pixels, about [-0.5, 0.5): the remainder not yet applied
+        # sw-carry and sw-subpix: per model cell, the sub-pixel offset of the scene point it describes from the pixel
+        # it sits at in the current frame (x, y), pixels, in [-0.5, 0.5]: the remainder not yet applied
         self._off_x = self._off_y = self._off_x2 = self._off_y2 = None
 
     @property
@@ -110,7 +112,8 @@ class ModifiedGmmDetector:
         the scene point that the current frame shows at (u + off_x, v + off_y). Raises ValueError in other modes or
         before the first frame."""
         if self._off_x is None:
-            raise ValueError(f"{self.name}: expected an offset field (sw-carry after its first frame), found none")
+            raise ValueError(f"{self.name}: expected an offset field (sw-carry or sw-subpix after its first frame), "
+                             f"found none")
         return self._off_x.copy(), self._off_y.copy()
 
     def model(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -127,8 +130,8 @@ class ModifiedGmmDetector:
 
     @property
     def model_bytes_per_px(self) -> int:
-        """Bytes of model state per pixel (w, m, s² for K Gaussians, float32; sw-carry also its two float32
-        offsets), not counting the double buffer."""
+        """Bytes of model state per pixel (w, m, s² for K Gaussians, float32; sw-carry and sw-subpix also their two
+        float32 offsets), not counting the double buffer (nor sw-subpix's one-frame float32 background buffer)."""
         return 3 * self.params.k * 4 + (8 if self._carries else 0)
 
     @property
