@@ -8,8 +8,10 @@ model is initialised and the numba kernels are compiled on first use, are not ti
 pairs of detectors mask by mask and box by box (``fixed~rtl`` whenever both run). Results are keyed by the
 sequence's name: a recording's path.
 
-``synthetic_sequence`` makes a textured background translated by smooth IMU-like sub-pixel motion, with small moving
-objects and sensor noise, with exact ground truth: used by the unit tests and the benchmark.
+``synthetic_sequence`` makes a textured background translated by smooth IMU-like sub-pixel motion (or seen through a
+rotating camera), with small moving objects and sensor noise, with exact ground truth: used by the unit tests and the
+benchmark. ``synthetic_imu`` gives a rotating-camera sequence's IMU stream (gyro and accelerometer at
+``imu_rate_hz`` from a still pre-flight segment on), consistent with the rotation the frames show.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ from detector.types import (
     Detections,
     FrameMotion,
     GroundTruthObject,
+    ImuSample,
     IntruderKind,
 )
 
@@ -58,8 +61,13 @@ class SyntheticConfig:
     """A synthetic sequence: ``n_frames`` of ``width_px`` × ``height_px``; background motion per frame
     dx = amp_x·sin(2π t / period) + drift_x (pixels, t in frames; likewise y with a quarter-period phase); 0 for a
     static camera. ``objects`` square intruders of ``object_size_px`` moving ``object_speed_px`` per frame.
-    ``texture_sigma_px``: blur of the noise texture (smaller = sharper background). ``roll_deg_per_frame`` != 0: a
-    rotating camera instead of a translated image (``synthetic_sequence``)."""
+    ``texture_sigma_px``: blur of the noise texture (smaller = sharper background). ``rotating_camera`` (implied by
+    ``roll_deg_per_frame`` != 0): a rotating camera instead of a translated image (``synthetic_sequence``).
+
+    The IMU of a rotating camera (``synthetic_imu``): ``imu_rate_hz`` samples from ``imu_preflight_s`` of rest
+    before frame 0 on; gyro white noise ``gyro_noise_density_radps_rthz`` and a constant turn-on bias drawn with
+    std ``gyro_turn_on_bias_radps`` per axis, accelerometer white noise ``accel_noise_density_mps2_rthz`` (the
+    defaults: scenarios' ``ImuConfig``)."""
 
     width_px: int = 320
     height_px: int = 240
@@ -77,6 +85,42 @@ class SyntheticConfig:
     first_object_frame: int = 3  # objects enter after the model is initialised (else they leave ghosts)
     seed: int = 0
     roll_deg_per_frame: float = 0.0
+    rotating_camera: bool = False
+    imu_rate_hz: float = 500.0
+    imu_preflight_s: float = 2.0
+    gyro_noise_density_radps_rthz: float = 1.7e-4
+    gyro_turn_on_bias_radps: float = 0.005
+    accel_noise_density_mps2_rthz: float = 2.0e-3
+
+    @property
+    def rotates(self) -> bool:
+        """Whether the frames are seen through a rotating camera (else the image translates)."""
+        return self.rotating_camera or self.roll_deg_per_frame != 0.0
+
+
+SYNTHETIC_CAMERA_RATE_HZ = 30.0  # frame i is at t_s = i / 30
+SYNTHETIC_HFOV_DEG = 70.0
+# the synthetic camera's mounting for its IMU: a forward camera with no tilt (docs/recording-format.md), the
+# estimator's default (detector.egomotion.FORWARD_CAMERA_CAM_FROM_BODY is its transpose)
+SYNTHETIC_ROTATION_BODY_FROM_CAM = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+
+
+def _background_path(cfg: SyntheticConfig) -> tuple[np.ndarray, np.ndarray, CameraIntrinsics,
+                                                     list[np.ndarray] | None]:
+    """(dx, dy (n_frames,) px per frame, intrinsics, rotations): the per-frame shifts of the config and, for a
+    rotating camera, each frame's reference camera ← camera rotation (3, 3); a yaw by atan(c_x / f) moves the
+    principal point's scene by the accumulated shift c_x (likewise pitch and c_y), plus the roll."""
+    t = np.arange(cfg.n_frames, dtype=float)
+    dx = cfg.amp_x_px * np.sin(2 * np.pi * t / cfg.period_frames) + cfg.drift_x_px
+    dy = cfg.amp_y_px * np.sin(2 * np.pi * t / cfg.period_frames + np.pi / 2) + cfg.drift_y_px
+    dx[0] = dy[0] = 0.0
+    intr = CameraIntrinsics.from_hfov(cfg.width_px, cfg.height_px, SYNTHETIC_HFOV_DEG)
+    if not cfg.rotates:
+        return dx, dy, intr, None
+    cx, cy = np.cumsum(dx), np.cumsum(dy)
+    rotations = [_rotation_xyz(math.atan2(cy[i], intr.fy_px), math.atan2(-cx[i], intr.fx_px),
+                               math.radians(cfg.roll_deg_per_frame * i)) for i in range(cfg.n_frames)]
+    return dx, dy, intr, rotations
 
 
 def synthetic_sequence(cfg: SyntheticConfig = SyntheticConfig()) -> list[CameraFrame]:
@@ -85,25 +129,18 @@ def synthetic_sequence(cfg: SyntheticConfig = SyntheticConfig()) -> list[CameraF
     A background point at texture position X is seen at X + c_t, c_t = Σ d (so the true motion of frame t is d_t,
     docs/algorithm.md's sign); frames are sampled from the texture by bilinear interpolation at the exact offset.
 
-    With ``roll_deg_per_frame`` != 0 the camera rotates instead (70° HFOV, a far textured plane): yaw and pitch by
-    the angles whose shifts at the principal point are about (d_x, d_y), plus that roll about the optical axis per
-    frame; frames are the plane seen through the camera (bilinear), and true_motion is
-    ``FrameMotion.from_rotation`` with its homography, as the simulator's.
+    With ``cfg.rotates`` (``rotating_camera``, or ``roll_deg_per_frame`` != 0) the camera rotates instead (70°
+    HFOV, a far textured plane): yaw and pitch by the angles whose shifts at the principal point are about
+    (d_x, d_y), plus the roll about the optical axis per frame; frames are the plane seen through the camera
+    (bilinear), related by H = K R K⁻¹, and true_motion is ``FrameMotion.from_rotation`` with its homography, as
+    the simulator's. ``synthetic_imu(cfg)`` gives the IMU stream of that rotation.
     """
     rng = np.random.default_rng(cfg.seed)
     h, w = cfg.height_px, cfg.width_px
-    t = np.arange(cfg.n_frames, dtype=float)
-    dx = cfg.amp_x_px * np.sin(2 * np.pi * t / cfg.period_frames) + cfg.drift_x_px
-    dy = cfg.amp_y_px * np.sin(2 * np.pi * t / cfg.period_frames + np.pi / 2) + cfg.drift_y_px
-    dx[0] = dy[0] = 0.0
+    dx, dy, intr, rotations = _background_path(cfg)
     cx, cy = np.cumsum(dx), np.cumsum(dy)
-    intr = CameraIntrinsics.from_hfov(w, h, 70.0)
     k_inv = np.linalg.inv(intr.matrix())
-    rotations = None
-    if cfg.roll_deg_per_frame:
-        # camera ← reference rotation per frame; a yaw by atan(c_x / f) moves the principal point's scene by c_x
-        rotations = [_rotation_xyz(math.atan2(cy[i], intr.fy_px), math.atan2(-cx[i], intr.fx_px),
-                                   math.radians(cfg.roll_deg_per_frame * i)) for i in range(cfg.n_frames)]
+    if rotations is not None:
         # the texture must hold every frame's corners: their directions, projected about the texture's centre
         corners = k_inv @ np.array([[0.0, w, 0.0, w], [0.0, 0.0, h, h], [1.0, 1.0, 1.0, 1.0]])
         over = 0.0
@@ -156,9 +193,59 @@ def synthetic_sequence(cfg: SyntheticConfig = SyntheticConfig()) -> list[CameraF
                                          ((c0 + c1) / 2, (r0 + r1) / 2), n))
         img = img + rng.normal(0.0, cfg.noise_dn, img.shape)
         gray = np.clip(np.rint(img), 0, 255).astype(np.uint8)
-        frames.append(CameraFrame(index=i, t_s=i / 30.0, gray=gray, instance_ids=ids, objects=tuple(gts),
+        frames.append(CameraFrame(index=i, t_s=i / SYNTHETIC_CAMERA_RATE_HZ, gray=gray, instance_ids=ids, objects=tuple(gts),
                                   intrinsics=intr, true_motion=motion))
     return frames
+
+
+def synthetic_imu(cfg: SyntheticConfig) -> list[tuple[float, tuple[ImuSample, ...]]]:
+    """The IMU stream of a rotating-camera sequence (``cfg.rotates``): (frame t_s, the samples with t_s in
+    (previous frame, this frame]) per frame, frame 0 with every sample up to t = 0 (the still pre-flight segment
+    of ``imu_preflight_s``); the input of ``detector.egomotion.estimate_motions``. Raises ValueError for a
+    translated image (no camera rotation shows a translation over the whole field of view).
+
+    The camera turns at a constant rate between frames: over (t_{i-1}, t_i] the rotation vector of
+    R_{i-1}ᵀ R_i (previous camera ← current camera, ``synthetic_sequence``'s rotations) divided by the frame
+    interval, in camera axes; the body rate is that turned into body axes by ``SYNTHETIC_ROTATION_BODY_FROM_CAM``
+    (a forward camera). Gyro: that rate + the turn-on bias + white noise; accelerometer: gravity (+z in a level
+    body) in the body's current orientation (the reference camera is level) + white noise. The noise comes from
+    its own generator of ``cfg.seed``: the frames are the same with or without the IMU."""
+    from scipy.spatial.transform import Rotation, Slerp
+
+    if not cfg.rotates:
+        raise ValueError("synthetic_imu: expected a rotating camera (rotating_camera=True or roll_deg_per_frame "
+                         "!= 0), found a translated image")
+    if not (cfg.imu_rate_hz > 0 and cfg.imu_preflight_s >= 0):
+        raise ValueError(f"synthetic_imu: expected imu_rate_hz > 0 and imu_preflight_s >= 0, found "
+                         f"{cfg.imu_rate_hz} and {cfg.imu_preflight_s}")
+    _dx, _dy, _intr, rotations = _background_path(cfg)
+    frame_t = np.arange(cfg.n_frames) / SYNTHETIC_CAMERA_RATE_HZ
+    dt_imu = 1.0 / cfg.imu_rate_hz
+    t = np.arange(-round(cfg.imu_preflight_s * cfg.imu_rate_hz), int(frame_t[-1] * cfg.imu_rate_hz) + 1) * dt_imu
+    # the camera's orientation at each sample: still before frame 0, then the constant rate of each frame interval
+    # (Slerp over the frame knots is exactly that); the rate is the interval's rotation vector over its length
+    key_rots = Rotation.from_matrix(np.stack(rotations))
+    if cfg.n_frames > 1:
+        cam_rot = Slerp(frame_t, key_rots)(np.clip(t, 0.0, frame_t[-1]))
+        rates_cam = (key_rots[:-1].inv() * key_rots[1:]).as_rotvec() * SYNTHETIC_CAMERA_RATE_HZ  # (n - 1, 3)
+        interval = np.searchsorted(frame_t, t, side="left") - 1  # sample in (t_{i-1}, t_i] → rate of interval i - 1
+        rate_cam = np.where((interval >= 0)[:, None], rates_cam[np.clip(interval, 0, None)], 0.0)
+    else:
+        cam_rot = key_rots[np.zeros(t.size, dtype=int)]
+        rate_cam = np.zeros((t.size, 3))
+    r_bc = SYNTHETIC_ROTATION_BODY_FROM_CAM
+    rate_body = rate_cam @ r_bc.T
+    # world (= the reference body, level) ← body = (ref body ← ref cam)(ref cam ← cam)(cam ← body)
+    world_from_body = r_bc @ cam_rot.as_matrix() @ r_bc.T
+    accel = np.einsum("nji,j->ni", world_from_body, np.array([0.0, 0.0, 9.80665]))
+    rng = np.random.default_rng([cfg.seed, 1])
+    gyro = (rate_body + rng.normal(0.0, cfg.gyro_turn_on_bias_radps, 3)
+            + rng.normal(0.0, cfg.gyro_noise_density_radps_rthz * math.sqrt(cfg.imu_rate_hz), rate_body.shape))
+    accel = accel + rng.normal(0.0, cfg.accel_noise_density_mps2_rthz * math.sqrt(cfg.imu_rate_hz), accel.shape)
+    samples = [ImuSample(float(ts), g, a) for ts, g, a in zip(t, gyro, accel, strict=True)]
+    ends = np.searchsorted(t, frame_t + 1e-9, side="right")
+    starts = np.concatenate(([0], ends[:-1]))
+    return [(float(ft), tuple(samples[a:b])) for ft, a, b in zip(frame_t, starts, ends, strict=True)]
 
 
 def _rotation_xyz(pitch_rad: float, yaw_rad: float, roll_rad: float) -> np.ndarray:

@@ -315,3 +315,39 @@ def test_batch_equals_sample_by_sample_and_reset_forgets():
     again = _run(batch, pairs)
     for a, b in zip(first, again, strict=True):
         np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("roll_deg_per_frame", [0.0, 0.3])
+def test_estimator_recovers_the_synthetic_sequences_motion_from_its_imu_stream(roll_deg_per_frame):
+    """The bench's sequences (detector/bench.py): the IMU stream of ``synthetic_imu`` is the rotation the frames
+    show. Measured at 640×480, seeds 0, 4, 11: shift RMS 0.021–0.022 px (of true shifts up to ~3 px per frame),
+    largest per-axis error 0.042 px (about 0.03 px of it is the trapezoid's error where the rate steps at a frame
+    time, measured without noise), the image corners through the estimated homography RMS 0.032–0.036 px off
+    the true one's (the largest 0.12 px)."""
+    from detector.evaluation import SyntheticConfig, synthetic_imu, synthetic_sequence
+
+    cfg = SyntheticConfig(width_px=640, height_px=480, n_frames=40, seed=11, objects=0, rotating_camera=True,
+                          roll_deg_per_frame=roll_deg_per_frame)
+    frames = synthetic_sequence(cfg)
+    stream = synthetic_imu(cfg)
+    assert [t for t, _ in stream] == [f.t_s for f in frames]
+    assert len(stream[0][1]) == 1001 and stream[0][1][0].t_s == pytest.approx(-2.0)  # the still pre-flight 2 s
+    for (t_prev, _), (t_s, chunk) in zip(stream[:-1], stream[1:], strict=True):
+        assert 16 <= len(chunk) <= 17 and all(t_prev < s.t_s <= t_s + 1e-9 for s in chunk)
+    est = estimate_motions(stream, frames[0].intrinsics)
+    err = np.array([[m.dx_px - f.true_motion.dx_px, m.dy_px - f.true_motion.dy_px]
+                    for f, m in zip(frames[1:], est[1:], strict=True)])
+    assert math.sqrt(np.mean(np.sum(err**2, axis=1))) < 0.03 and np.abs(err).max() < 0.06
+    corners = np.array([[0.0, 639.0, 0.0, 639.0], [0.0, 0.0, 479.0, 479.0], [1.0, 1.0, 1.0, 1.0]])
+    off = []
+    for f, m in zip(frames[1:], est[1:], strict=True):
+        a, b = m.homography() @ corners, f.true_motion.homography() @ corners
+        off.append(np.hypot(*(a[:2] / a[2] - b[:2] / b[2])))
+    assert math.sqrt(np.mean(np.square(off))) < 0.06
+
+
+def test_synthetic_imu_needs_a_rotating_camera():
+    from detector.evaluation import SyntheticConfig, synthetic_imu
+
+    with pytest.raises(ValueError, match="rotating camera"):
+        synthetic_imu(SyntheticConfig(n_frames=4))
