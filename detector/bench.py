@@ -1,22 +1,33 @@
 """Detector speed for ``uavtb bench`` (sim/bench.py merges ``run_benchmarks(quick)`` into its report).
 
-Frames/s of the full ``sw`` and ``sw-carry`` pipelines (compensation + GMM + median filters + object finder) and
-of OpenCV's MOG2 ``apply()`` alone, all single-threaded (``cv2.setNumThreads(1)``; the numba kernels are serial),
-on the same frames (a synthetic textured background moved by smooth sub-pixel motion, with small moving objects),
-at 640×480 and 1280×720. Each round times every detector once on all frames in turn; the reported figures are
-medians over rounds, and the ratios are medians of the same-round ratios (the machine is shared: rounds differ
-more than detectors within a round).
+Frames/s of the full pipelines as a flight runs them, all single-threaded (``cv2.setNumThreads(1)``; the numba
+kernels are serial), on the same frames, at 640×480 and 1280×720:
 
-Two sequences: ``shift`` (the image translates: the paper's model of ego-motion, and the headline
-``detector_fps``) and ``rotate`` (the camera yaws and pitches by the same shifts and rolls 0.3° per frame, as the
-library's quadrotor does; ``detector_fps_rotating``). On ``rotate`` sw-carry resamples along the homography and sw,
-which only shifts, leaves false foreground at the image's edges for the post-processing to chew on.
+* the motion-using detectors (``IMU_PIPELINES``: ``sw``, ``sw-carry`` and ``sw-subpix`` where registered) with the
+  ego-motion estimator on the sequence's IMU samples: per frame ``EgoMotionEstimator.add_imu_batch`` (that frame's
+  samples), ``motion_at_frame(t_s)`` and ``process(frame, motion)`` with the estimated motion, never the true one
+  (compensation + GMM + median filters + object finder);
+* ``homo``: the same GMM compensated by a feature-track homography it computes from the images themselves;
+* OpenCV's MOG2 ``apply()`` alone (no compensation, no post-processing): the reference.
 
-The ego-motion estimator's cost per camera frame (``egomotion_ms_per_frame``): a synthetic 500 Hz IMU stream (smooth
-rotation, white noise, a 2 s still segment first so that the zero-rate update runs as in a flight) fed frame by
-frame at 30 fps (``add_imu_batch`` with each frame's ~17 samples, then ``motion_at_frame``), for
-``EgoMotionEstimator`` (numba) and its reference ``FilterpyEgoMotionEstimator`` (filterpy) in the same rounds;
-medians over rounds and the median of the same-round ratios. Compilation is excluded (one untimed frame first).
+Each round times every detector once on all frames in turn (frame 0, with the IMU's still pre-flight segment,
+initialises the model and is not timed: it also compiles the kernels on first use); the reported figures are
+medians over rounds, and the ratios are medians of the same-round ratios against MOG2 (the machine is shared:
+rounds differ more than detectors within a round).
+
+Two sequences (``synthetic_sequence`` with a rotating camera, 70° HFOV, and its ``synthetic_imu`` stream: 500 Hz
+gyro with a turn-on bias and white noise, accelerometer reading gravity, 2 s still first): ``shift`` (the camera
+yaws and pitches by the angles of smooth sub-pixel shifts at the principal point: the image translates, to first
+order; the headline ``detector_fps``) and ``rotate`` (the same, and it rolls 0.3° per frame, as the library's
+quadrotor does; ``detector_fps_rotating``). sw, which only shifts, leaves false foreground where the rotation's
+flow differs from the principal point's shift (towards the edges, and much more so under roll) for the
+post-processing to chew on; sw-carry resamples along the homography.
+
+The ego-motion estimator's cost per camera frame alone (``egomotion_ms_per_frame``): the ``rotate`` sequence's
+IMU stream at 640×480 (6 s; 1 s in quick mode) fed frame by frame (``add_imu_batch`` with each frame's ~17
+samples, then ``motion_at_frame``), for ``EgoMotionEstimator`` (numba) and its reference
+``FilterpyEgoMotionEstimator`` (filterpy) in the same rounds; medians over rounds and the median of the same-round
+ratios. Compilation is excluded (one untimed frame first).
 """
 
 from __future__ import annotations
@@ -26,21 +37,48 @@ import time
 import cv2
 import numpy as np
 
-from detector.base import make_detector
-from detector.evaluation import SyntheticConfig, synthetic_sequence
+from detector.base import detector_names, make_detector
+from detector.egomotion import EgoMotionEstimator, FilterpyEgoMotionEstimator
+from detector.evaluation import SyntheticConfig, synthetic_imu, synthetic_sequence
+from detector.types import CameraIntrinsics
 
 SIZES = ((640, 480), (1280, 720))
-TIMED = ("sw", "sw-carry", "mog2")
+# the detectors that take the estimated motion, timed as estimator + detector (sw-subpix only where registered)
+IMU_PIPELINES = tuple(n for n in ("sw", "sw-carry", "sw-subpix") if n in detector_names())
+TIMED = (*IMU_PIPELINES, "homo", "mog2")
 SEQUENCES = (("shift", 0.0), ("rotate", 0.3))  # (name, roll °/frame)
+EGOMOTION_SIZE = (640, 480)
 
 
-def _time_detector(name: str, frames, motions) -> float:
-    """Frames/s of ``process`` over frames[1:] (frame 0 initialises the model and is not timed)."""
+def bench_config(width_px: int, height_px: int, n_frames: int, roll_deg_per_frame: float) -> SyntheticConfig:
+    """The bench's synthetic sequence at one size: a rotating camera (``synthetic_imu`` gives its IMU)."""
+    return SyntheticConfig(width_px=width_px, height_px=height_px, n_frames=n_frames, seed=11, rotating_camera=True,
+                           roll_deg_per_frame=roll_deg_per_frame)
+
+
+def _time_imu_pipeline(name: str, frames, stream, intrinsics: CameraIntrinsics) -> float:
+    """Frames/s of estimator + detector over frames[1:]: per frame ``add_imu_batch`` (its samples),
+    ``motion_at_frame`` and ``process`` with that motion. Frame 0 (with the pre-flight samples) is fed untimed."""
     det = make_detector(name)
-    det.process(frames[0], motions[0])
+    est = EgoMotionEstimator(intrinsics)
+    t_first, first = stream[0]
+    est.add_imu_batch(first)
+    det.process(frames[0], est.motion_at_frame(t_first))
     t0 = time.perf_counter()
-    for fr, mo in zip(frames[1:], motions[1:], strict=True):
-        det.process(fr, mo)
+    for fr, (t_s, chunk) in zip(frames[1:], stream[1:], strict=True):
+        est.add_imu_batch(chunk)
+        det.process(fr, est.motion_at_frame(t_s))
+    return (len(frames) - 1) / (time.perf_counter() - t0)
+
+
+def _time_detector(name: str, frames) -> float:
+    """Frames/s of ``process(frame, None)`` over frames[1:] (a detector that finds the motion itself, or none;
+    frame 0 initialises the model and is not timed)."""
+    det = make_detector(name)
+    det.process(frames[0], None)
+    t0 = time.perf_counter()
+    for fr in frames[1:]:
+        det.process(fr, None)
     return (len(frames) - 1) / (time.perf_counter() - t0)
 
 
@@ -54,33 +92,10 @@ def _time_mog2_apply(frames) -> float:
     return (len(frames) - 1) / (time.perf_counter() - t0)
 
 
-EGOMOTION_IMU_HZ, EGOMOTION_CAM_HZ = 500.0, 30.0
-
-
-def _egomotion_stream(seconds: float, seed: int = 5) -> list[tuple[float, list]]:
-    """(frame t_s, IMU samples since the previous frame) pairs of a synthetic flight: 2 s still, then smooth body
-    rates up to ~0.3 rad/s; gyro white noise and bias as the default ImuConfig, accelerometer reading gravity."""
-    from detector.types import ImuSample
-
-    rng = np.random.default_rng(seed)
-    t = np.arange(-2.0, seconds, 1.0 / EGOMOTION_IMU_HZ)
-    moving = (t >= 0).astype(float)[:, None]
-    rates = moving * np.stack([0.1 * np.sin(4.4 * t), 0.15 * np.sin(2.5 * t + 1.0), 0.3 * np.sin(1.6 * t)], axis=1)
-    gyro = rates + rng.normal(0, 0.005, 3) + rng.normal(0, 1.7e-4 * np.sqrt(EGOMOTION_IMU_HZ), rates.shape)
-    accel = np.array([0.0, 0.0, 9.80665]) + rng.normal(0, 2e-3 * np.sqrt(EGOMOTION_IMU_HZ), rates.shape)
-    samples = [ImuSample(float(ts), g, a) for ts, g, a in zip(t, gyro, accel, strict=True)]
-    frame_t = np.arange(0.0, seconds, 1.0 / EGOMOTION_CAM_HZ)
-    ends = np.searchsorted(t, frame_t + 1e-12, side="right")
-    return [(float(ft), samples[a:b]) for ft, a, b in zip(frame_t, np.concatenate(([0], ends[:-1])), ends,
-                                                          strict=True)]
-
-
-def _time_egomotion(cls, stream) -> float:
+def _time_egomotion(cls, stream, intrinsics: CameraIntrinsics) -> float:
     """ms per frame of ``add_imu_batch`` + ``motion_at_frame`` over stream[1:] (frame 0, with the still segment,
     is fed untimed first: it also compiles the kernel on first use)."""
-    from detector.types import CameraIntrinsics
-
-    est = cls(CameraIntrinsics.from_hfov(640, 480, 70.0))
+    est = cls(intrinsics)
     est.add_imu_batch(stream[0][1])
     est.motion_at_frame(stream[0][0])
     t0 = time.perf_counter()
@@ -91,45 +106,51 @@ def _time_egomotion(cls, stream) -> float:
 
 
 def _measure_egomotion(seconds: float, rounds: int) -> dict:
-    """{"ms_per_frame": {name: ms}, "ratio_vs_filterpy": x} (the numba path's speed over the reference's)."""
-    from detector.egomotion import EgoMotionEstimator, FilterpyEgoMotionEstimator
-
-    stream = _egomotion_stream(seconds)
+    """{"ms_per_frame": {name: ms}, "speedup_vs_filterpy": x} (the numba path's speed over the reference's)."""
+    w, h = EGOMOTION_SIZE
+    cfg = bench_config(w, h, int(round(seconds * 30.0)), SEQUENCES[1][1])
+    stream = synthetic_imu(cfg)
+    intr = CameraIntrinsics.from_hfov(w, h, 70.0)
     runs: dict[str, list[float]] = {"EgoMotionEstimator": [], "FilterpyEgoMotionEstimator": []}
     for _ in range(rounds):
-        runs["FilterpyEgoMotionEstimator"].append(_time_egomotion(FilterpyEgoMotionEstimator, stream))
-        runs["EgoMotionEstimator"].append(_time_egomotion(EgoMotionEstimator, stream))
+        runs["FilterpyEgoMotionEstimator"].append(_time_egomotion(FilterpyEgoMotionEstimator, stream, intr))
+        runs["EgoMotionEstimator"].append(_time_egomotion(EgoMotionEstimator, stream, intr))
     ratio = np.array(runs["FilterpyEgoMotionEstimator"]) / np.array(runs["EgoMotionEstimator"])
     return {"ms_per_frame": {n: float(np.median(v)) for n, v in runs.items()},
             "speedup_vs_filterpy": float(np.median(ratio))}
 
 
-def model_bytes_per_px() -> dict[str, int]:
-    """Model state per pixel (each detector's ``model_bytes_per_px``). sw / gmm: w, m, s² per Gaussian, float32;
-    sw-carry also its two float32 remainders (the double buffer doubles it while a frame is processed). mog2:
+def model_bytes_per_px() -> dict[str, int | None]:
+    """Model state per pixel: each GMM detector's ``model_bytes_per_px`` (w, m, s² per Gaussian, float32; sw-carry
+    also its two float32 remainders; the double buffer doubles it while a frame is processed; None where a
+    detector does not say), gmm's; homo: the same GMM's plus the previous gray frame it tracks from (1 byte); mog2:
     OpenCV's gray layout, 5 Gaussians × (weight, mean, variance) float32 plus one byte of mode count (its
     defaults)."""
-    from detector.gmm import make_plain_gmm, make_sw, make_sw_carry
+    from detector.gmm import make_plain_gmm
 
-    return {"sw": make_sw().model_bytes_per_px, "sw-carry": make_sw_carry().model_bytes_per_px,
-            "gmm": make_plain_gmm().model_bytes_per_px, "mog2": 5 * 3 * 4 + 1}
+    out = {n: getattr(make_detector(n), "model_bytes_per_px", None) for n in IMU_PIPELINES}
+    gmm = make_plain_gmm().model_bytes_per_px
+    return {**out, "gmm": gmm, "homo": gmm + 1, "mog2": 5 * 3 * 4 + 1}
 
 
-def _measure(n_frames: int, rounds: int, roll_deg_per_frame: float) -> tuple[dict, dict]:
+def _measure(n_frames: int, rounds: int, roll_deg_per_frame: float,
+             sizes: tuple[tuple[int, int], ...] = SIZES) -> tuple[dict, dict]:
     """fps[name][size] and ratios[name][size] (vs MOG2, same-round) on one synthetic sequence at each size."""
     fps: dict[str, dict[str, float]] = {n: {} for n in TIMED}
     ratios: dict[str, dict[str, float]] = {n: {} for n in TIMED if n != "mog2"}
-    for w, h in SIZES:
+    for w, h in sizes:
         key = f"{w}x{h}"
-        seq = synthetic_sequence(SyntheticConfig(width_px=w, height_px=h, n_frames=n_frames, seed=11,
-                                                 roll_deg_per_frame=roll_deg_per_frame))
+        cfg = bench_config(w, h, n_frames, roll_deg_per_frame)
+        seq = synthetic_sequence(cfg)
+        stream = synthetic_imu(cfg)
         frames = [f.gray for f in seq]
-        motions = [f.true_motion for f in seq]
+        intr = seq[0].intrinsics
         runs: dict[str, list[float]] = {n: [] for n in TIMED}
         for _ in range(rounds):
             runs["mog2"].append(_time_mog2_apply(frames))
-            runs["sw"].append(_time_detector("sw", frames, motions))
-            runs["sw-carry"].append(_time_detector("sw-carry", frames, motions))
+            for n in IMU_PIPELINES:
+                runs[n].append(_time_imu_pipeline(n, frames, stream, intr))
+            runs["homo"].append(_time_detector("homo", frames))
         for n in TIMED:
             fps[n][key] = float(np.median(runs[n]))
         for n in ratios:
@@ -137,36 +158,45 @@ def _measure(n_frames: int, rounds: int, roll_deg_per_frame: float) -> tuple[dic
     return fps, ratios
 
 
-def run_benchmarks(quick: bool = False) -> dict:
+_LABELS = {"homo": "homo (own feature-track homography + full pipeline)", "mog2": "mog2 (OpenCV apply() alone)"}
+
+
+def run_benchmarks(quick: bool = False, sizes: tuple[tuple[int, int], ...] = SIZES) -> dict:
     """``{"json": {"detector_fps": {...}, "detector_fps_ratio_vs_mog2": {...}, "detector_fps_rotating": {...},
     "detector_fps_rotating_ratio_vs_mog2": {...}, "model_bytes_per_px": {...}, "egomotion_ms_per_frame": {...},
-    "egomotion_speedup_vs_filterpy": x}, "table": markdown}``."""
+    "egomotion_speedup_vs_filterpy": x}, "table": markdown}``: ``detector_fps[name]["WxH"]`` per detector of
+    ``TIMED`` (the IMU pipelines, homo, mog2) on ``shift``, ``..._rotating`` on ``rotate``; the ratios (vs MOG2)
+    for every detector but mog2. ``sizes``: (width_px, height_px) of the frames (the bench's are ``SIZES``)."""
     prev_threads = cv2.getNumThreads()
     cv2.setNumThreads(1)
     try:
         n_frames, rounds = (12, 3) if quick else (40, 5)
-        measured = {name: _measure(n_frames, rounds, roll) for name, roll in SEQUENCES}
-        ego = _measure_egomotion(2.0 if quick else 6.0, rounds)
+        measured = {name: _measure(n_frames, rounds, roll, sizes) for name, roll in SEQUENCES}
+        ego = _measure_egomotion(1.0 if quick else 6.0, rounds)
     finally:
         cv2.setNumThreads(prev_threads)
     bpp = model_bytes_per_px()
-    lines = ["| sequence | detector | " + " | ".join(f"{w}×{h} frames/s (× MOG2)" for w, h in SIZES)
-             + " | model bytes/px |", "|---|---|" + "---|" * len(SIZES) + "---|"]
+    lines = ["| sequence | detector | " + " | ".join(f"{w}×{h} frames/s (× MOG2)" for w, h in sizes)
+             + " | model bytes/px |", "|---|---|" + "---|" * len(sizes) + "---|"]
     for seq_name, (fps, ratios) in measured.items():
         for n in TIMED:
             cells = []
-            for w, h in SIZES:
+            for w, h in sizes:
                 key = f"{w}x{h}"
                 r = ratios.get(n, {}).get(key, 1.0)
                 cells.append(f"{fps[n][key]:.1f} (×{r:.2f})")
-            label = "mog2 (OpenCV apply() alone)" if n == "mog2" else f"{n} (full pipeline)"
-            lines.append(f"| {seq_name} | {label} | " + " | ".join(cells) + f" | {bpp[n]} |")
-    table = ("Detectors, single thread, same synthetic frames per sequence (shift: the image translates; rotate: "
-             "the camera also rolls 0.3°/frame); medians of "
+            label = _LABELS.get(n, f"{n} (IMU estimator + full pipeline)")
+            nbytes = "–" if bpp.get(n) is None else str(bpp[n])
+            lines.append(f"| {seq_name} | {label} | " + " | ".join(cells) + f" | {nbytes} |")
+    table = ("Detectors, single thread, same synthetic frames per sequence (a rotating camera, 70° HFOV; shift: it "
+             "yaws and pitches, the image translates to first order; rotate: it also rolls 0.3°/frame); the "
+             "IMU pipelines are timed with the ego-motion estimator on the sequence's 500 Hz IMU samples "
+             "(add_imu_batch + motion_at_frame + process, the estimated motion); medians of "
              f"{rounds} rounds of {n_frames - 1} frames; ratios are medians of same-round ratios.\n\n"
              + "\n".join(lines) + "\n")
     ego_ms = ego["ms_per_frame"]
-    table += ("\nEgo-motion estimator, one thread, 500 Hz IMU fed per 30 fps frame (add_imu_batch + motion_at_frame); "
+    table += ("\nEgo-motion estimator alone, one thread, the rotate sequence's 500 Hz IMU fed per 30 fps frame "
+              "(add_imu_batch + motion_at_frame); "
               f"medians of {rounds} rounds; the speed-up is the median of same-round ratios.\n\n"
               "| estimator | ms/frame | frames/s | × filterpy |\n|---|---|---|---|\n"
               + "".join(f"| {name} | {ms:.3f} | {1e3 / ms:.0f} | "

@@ -162,19 +162,39 @@ def test_modes_are_enum():
     assert make_detector("sw", params=GmmParams(k=2)).params.k == 2
 
 
-@pytest.mark.slow
-def test_bench_reports_fps_ratios_and_model_bytes():
+def _check_bench_output(out: dict, sizes: tuple[tuple[int, int], ...]) -> None:
+    """Every detector of the bench on every sequence and size, in the JSON and as a table row with a cell per size."""
+    from detector.base import detector_names
+    from detector.bench import IMU_PIPELINES, TIMED
+
+    assert IMU_PIPELINES[:2] == ("sw", "sw-carry") and ("sw-subpix" in IMU_PIPELINES) == (
+        "sw-subpix" in detector_names())
+    keys = {f"{w}x{h}" for w, h in sizes}
+    for fps_key, seq in (("detector_fps", "shift"), ("detector_fps_rotating", "rotate")):
+        fps = out["json"][fps_key]
+        assert set(fps) == set(TIMED) and {"homo", "mog2"} <= set(fps)
+        assert all(set(fps[n]) == keys and all(v > 0 for v in fps[n].values()) for n in fps)
+        ratios = out["json"][f"{fps_key}_ratio_vs_mog2"]
+        assert set(ratios) == set(TIMED) - {"mog2"} and all(set(ratios[n]) == keys for n in ratios)
+        for n in TIMED:
+            rows = [ln for ln in out["table"].splitlines() if ln.startswith(f"| {seq} | {n} (")]
+            assert len(rows) == 1 and rows[0].count("(×") == len(sizes), (seq, n, rows)
+    assert out["json"]["model_bytes_per_px"]["sw"] == 36
+    assert "IMU estimator + full pipeline" in out["table"] and "×MOG2" not in out["table"]
+    assert all(f"{w}×{h} frames/s" in out["table"] for w, h in sizes)
+    assert out["json"]["egomotion_ms_per_frame"]["EgoMotionEstimator"] > 0
+
+
+def test_bench_quick_mode_has_a_row_per_detector_sequence_and_size():
+    """The quick bench's rows and keys on small frames (the table's layout does not depend on the size)."""
     from detector.bench import run_benchmarks
 
-    out = run_benchmarks(quick=True)
-    fps = out["json"]["detector_fps"]
-    assert set(fps) == {"sw", "sw-carry", "mog2"}
-    for name in fps:
-        assert set(fps[name]) == {"640x480", "1280x720"} and all(v > 0 for v in fps[name].values())
-    assert out["json"]["model_bytes_per_px"]["sw"] == 36
-    rot = out["json"]["detector_fps_rotating"]  # the rotating-camera sequence, same detectors and sizes
-    assert set(rot) == set(fps) and all(set(rot[n]) == set(fps[n]) and all(v > 0 for v in rot[n].values())
-                                        for n in rot)
-    assert set(out["json"]["detector_fps_rotating_ratio_vs_mog2"]) == {"sw", "sw-carry"}
-    assert "| rotate |" in out["table"] and "| shift |" in out["table"]
-    assert "×MOG2" not in out["table"] and "(×" in out["table"] and "1280×720" in out["table"]
+    sizes = ((96, 72), (160, 120))
+    _check_bench_output(run_benchmarks(quick=True, sizes=sizes), sizes)
+
+
+@pytest.mark.slow
+def test_bench_reports_fps_ratios_and_model_bytes():
+    from detector.bench import SIZES, run_benchmarks
+
+    _check_bench_output(run_benchmarks(quick=True), SIZES)
