@@ -631,8 +631,8 @@ def step_subpix(w, m, v, w2, m2, v2, off_x, off_y, off_x2, off_y2, frame, backgr
     """sw-subpix, any K (frames of at least 2 × 2 px): the cells move as in ``step_field`` (``_field_row``: whole
     cells along the homography ``hm``, the remainder carried in the offset field); each cell then learns X̃, the
     frame sampled at the point it describes (``_subpix_sample_row``); an uncovered cell starts from (w0, X̃, s0²).
-    Writes (w2, m2, v2, off_x2, off_y2), each cell's background B = Σ w m / Σ w (eq. 8) of the moved model *before*
-    it learns X̃ into ``background`` (H, W) float32, and the BW image ``bw`` read at the pixels
+    Writes (w2, m2, v2, off_x2, off_y2), each cell's background B = Σ w m (eq. 8) of the moved model *before* it
+    learns X̃ into ``background`` (H, W) float32, and the BW image ``bw`` read at the pixels
     (``_subpix_decide_row``, one row behind the update). B before the update: a pixel is classified against a model
     that has not seen it yet, so an intruder's own learning does not pull B, or the gradient the threshold grows
     with, toward it (on bird_flock, F 0.206 with B after the update, 0.260 before; docs/detector.md)."""
@@ -655,12 +655,10 @@ def step_subpix(w, m, v, w2, m2, v2, off_x, off_y, off_x2, off_y2, frame, backgr
                     w2[r, c, k] = w0
                     m2[r, c, k] = x
                     v2[r, c, k] = s0_sq
-            tot = 0.0
             acc = 0.0
-            for k in range(k_n):
-                tot += w2[r, c, k]
+            for k in range(k_n):  # the weights sum to 1 (see step_subpix3); a fill cell's means are all X̃
                 acc += w2[r, c, k] * m2[r, c, k]
-            background[r, c] = acc / tot if tot > 0.0 else x
+            background[r, c] = acc if s >= 0 else x
             _gmm_update_pixel(w2, m2, v2, r, c, x, k_n, alpha_w, d2, w0, s0_sq, min_var)
         if r >= 1:
             _subpix_decide_row(frame, background, off_x2, off_y2, bw, r - 1, t, t_grad_px)
@@ -688,8 +686,8 @@ def step_subpix3(w, m, v, w2, m2, v2, off_x, off_y, off_x2, off_y2, frame, backg
                 wa = wb = wc = w0
                 ma = mb = mc = x
                 va = vb = vc = s0_sq
-            tot = wa + wb + wc
-            background[r, c] = (wa * ma + wb * mb + wc * mc) / tot if tot > 0.0 else x
+            # the moved cell's weights sum to 1 (normalised by its last update); a fill cell's means are all X̃
+            background[r, c] = wa * ma + wb * mb + wc * mc if s >= 0 else x
             wa, wb, wc, ma, mb, mc, va, vb, vc, _ = _update3(x, wa, wb, wc, ma, mb, mc, va, vb, vc,
                                                              alpha_w, d2, w0, s0_sq, min_var)
             _store3(w2, m2, v2, r, c, wa, wb, wc, ma, mb, mc, va, vb, vc)
