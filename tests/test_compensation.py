@@ -226,28 +226,34 @@ def _rot(axis: int, angle_rad: float) -> np.ndarray:
     return r
 
 
-def test_sw_carry_follows_a_rotating_camera_per_pixel():
-    """A camera rolling 0.5 °/frame and yawing ±0.4 °/frame at 60° HFOV over a far textured scene: roll moves the
-    corners by 0.8 px a frame in different directions, which no single shift can follow. Given the rotation's
-    homography (FrameMotion.from_rotation), sw-carry's model follows the scene everywhere: its background equals the
-    frame sampled at each cell's carried offset, and the background alone gives no foreground. Given only the
-    centre's (dx, dy), the same frames do give foreground (the test can fail)."""
+def _rolling_camera(tex: np.ndarray, n: int = 36) -> tuple[list[np.ndarray], list[FrameMotion | None]]:
+    """Frames of a far scene ``tex`` (3W × 3W float, at infinity) seen by a 60° HFOV camera rolling 0.5 °/frame
+    and yawing ±0.4 °/frame, with each frame's rotation homography (None for the first)."""
     from detector.types import CameraIntrinsics
 
     intr = CameraIntrinsics.from_hfov(W, H, 60.0)
     k = intr.matrix()
-    side = 3 * W
+    side = tex.shape[0]
     k_scene = np.array([[intr.fx_px, 0.0, side / 2], [0.0, intr.fy_px, side / 2], [0.0, 0.0, 1.0]])
-    rng = np.random.default_rng(4)
-    tex = cv2.GaussianBlur(rng.normal(0, 1, (side, side)).astype(np.float32), (0, 0), 2.5)
-    tex = cv2.normalize(tex, None, 30.0, 220.0, cv2.NORM_MINMAX)
-    n = 36
     rots = [_rot(2, np.radians(0.5) * i) @ _rot(1, np.radians(0.4) * (i if i < n // 2 else n - i))
             for i in range(n)]
     frames = [np.clip(np.rint(cv2.warpPerspective(tex, k_scene @ r @ np.linalg.inv(k), (W, H),
                                                   flags=cv2.INTER_CUBIC | cv2.WARP_INVERSE_MAP)), 0, 255
                       ).astype(np.uint8) for r in rots]
     motions = [None] + [FrameMotion.from_rotation(a.T @ b, intr) for a, b in zip(rots, rots[1:], strict=False)]
+    return frames, motions
+
+
+def test_sw_carry_follows_a_rotating_camera_per_pixel():
+    """A camera rolling 0.5 °/frame and yawing ±0.4 °/frame at 60° HFOV over a far textured scene: roll moves the
+    corners by 0.8 px a frame in different directions, which no single shift can follow. Given the rotation's
+    homography (FrameMotion.from_rotation), sw-carry's model follows the scene everywhere: its background equals the
+    frame sampled at each cell's carried offset, and the background alone gives no foreground. Given only the
+    centre's (dx, dy), the same frames do give foreground (the test can fail)."""
+    side = 3 * W
+    rng = np.random.default_rng(4)
+    tex = cv2.GaussianBlur(rng.normal(0, 1, (side, side)).astype(np.float32), (0, 0), 2.5)
+    frames, motions = _rolling_camera(cv2.normalize(tex, None, 30.0, 220.0, cv2.NORM_MINMAX))
     inner = (slice(8, H - 8), slice(8, W - 8))
 
     det = make_sw_carry()
@@ -396,22 +402,11 @@ def test_sw_subpix_follows_a_rotating_camera_on_sharp_edges():
     sw-carry's raw foreground: each cell takes the offset of the cell nearest its source (docs/algorithm.md), so
     near the seams of the offset field a cell's recorded point can be off by up to a pixel. The default threshold,
     grown with the background's gradient, leaves about 2 %."""
-    from detector.types import CameraIntrinsics
-
-    intr = CameraIntrinsics.from_hfov(W, H, 60.0)
-    k = intr.matrix()
     side = 3 * W
-    k_scene = np.array([[intr.fx_px, 0.0, side / 2], [0.0, intr.fy_px, side / 2], [0.0, 0.0, 1.0]])
     rng = np.random.default_rng(4)
     blobs = cv2.GaussianBlur(rng.normal(0, 1, (side, side)).astype(np.float32), (0, 0), 6.0)
-    tex = cv2.GaussianBlur(np.where(blobs > 0, 200.0, 60.0).astype(np.float32), (0, 0), 0.6)
-    n = 36
-    rots = [_rot(2, np.radians(0.5) * i) @ _rot(1, np.radians(0.4) * (i if i < n // 2 else n - i))
-            for i in range(n)]
-    frames = [np.clip(np.rint(cv2.warpPerspective(tex, k_scene @ r @ np.linalg.inv(k), (W, H),
-                                                  flags=cv2.INTER_CUBIC | cv2.WARP_INVERSE_MAP)), 0, 255
-                      ).astype(np.uint8) for r in rots]
-    motions = [None] + [FrameMotion.from_rotation(a.T @ b, intr) for a, b in zip(rots, rots[1:], strict=False)]
+    frames, motions = _rolling_camera(
+        cv2.GaussianBlur(np.where(blobs > 0, 200.0, 60.0).astype(np.float32), (0, 0), 0.6))
     inner = (slice(8, H - 8), slice(8, W - 8))
     raw = {}
     for name, det in (("carry", make_sw_carry()), ("subpix", make_sw_subpix(registration_px=0.0)),
