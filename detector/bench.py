@@ -3,7 +3,7 @@
 Frames/s of the full pipelines as a flight runs them, all single-threaded (``cv2.setNumThreads(1)``; the numba
 kernels are serial), on the same frames, at 640×480 and 1280×720:
 
-* the motion-using detectors (``IMU_PIPELINES``: ``sw``, ``sw-carry`` and ``sw-subpix`` where registered) with the
+* the motion-using detectors (``IMU_PIPELINES``: ``sw``, ``sw-carry`` and ``sw-subpix``) with the
   ego-motion estimator on the sequence's IMU samples: per frame ``EgoMotionEstimator.add_imu_batch`` (that frame's
   samples), ``motion_at_frame(t_s)`` and ``process(frame, motion)`` with the estimated motion, never the true one
   (compensation + GMM + median filters + object finder);
@@ -37,14 +37,14 @@ import time
 import cv2
 import numpy as np
 
-from detector.base import detector_names, make_detector
+from detector.base import make_detector
 from detector.egomotion import EgoMotionEstimator, FilterpyEgoMotionEstimator
 from detector.evaluation import SyntheticConfig, synthetic_imu, synthetic_sequence
 from detector.types import CameraIntrinsics
 
 SIZES = ((640, 480), (1280, 720))
-# the detectors that take the estimated motion, timed as estimator + detector (sw-subpix only where registered)
-IMU_PIPELINES = tuple(n for n in ("sw", "sw-carry", "sw-subpix") if n in detector_names())
+# the detectors that take the estimated motion, timed as estimator + detector
+IMU_PIPELINES = ("sw", "sw-carry", "sw-subpix")
 TIMED = (*IMU_PIPELINES, "homo", "mog2")
 SEQUENCES = (("shift", 0.0), ("rotate", 0.3))  # (name, roll °/frame)
 EGOMOTION_SIZE = (640, 480)
