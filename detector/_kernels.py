@@ -518,22 +518,6 @@ def step_interp_rows(w, m, v, w2, m2, v2, frame, bw, i_x, i_y, f_x, f_y, alpha_w
 # cell that describes a point up to half a pixel away.
 
 
-@njit(cache=True, nogil=True, inline="always")
-def _frame_at(frame, x, y, wmax, hmax):
-    """The frame (H, W) uint8 sampled bilinearly at (x, y) px (column, row), clamped to the pixel centres; float64."""
-    x = min(max(x, 0.0), wmax)
-    y = min(max(y, 0.0), hmax)
-    c0 = int(x)
-    r0 = int(y)
-    c1 = c0 + 1 if c0 + 1 <= wmax else c0
-    r1 = r0 + 1 if r0 + 1 <= hmax else r0
-    fx = x - c0
-    fy = y - r0
-    top = np.float64(frame[r0, c0]) + fx * (np.float64(frame[r0, c1]) - np.float64(frame[r0, c0]))
-    bot = np.float64(frame[r1, c0]) + fx * (np.float64(frame[r1, c1]) - np.float64(frame[r1, c0]))
-    return top + fy * (bot - top)
-
-
 _F32_ZERO = np.float32(0.0)
 
 
@@ -635,7 +619,8 @@ def step_subpix(w, m, v, w2, m2, v2, off_x, off_y, off_x2, off_y2, frame, backgr
     learns X̃ into ``background`` (H, W) float32, and the BW image ``bw`` read at the pixels
     (``_subpix_decide_row``, one row behind the update). B before the update: a pixel is classified against a model
     that has not seen it yet, so an intruder's own learning does not pull B, or the gradient the threshold grows
-    with, toward it (on bird_flock, F 0.206 with B after the update, 0.260 before; docs/detector.md)."""
+    with, toward it (on bird_flock at registration_px 1.0, F 0.206 with B after the update, 0.260 before;
+    docs/detector.md)."""
     h, wd, k_n = w.shape
     src, qx, qy, xs = np.empty(wd, np.int32), np.empty(wd), np.empty(wd), np.empty(wd, np.float32)
     wf, mf, vf = w.reshape(-1, k_n), m.reshape(-1, k_n), v.reshape(-1, k_n)
