@@ -85,6 +85,7 @@ for _name, _target in {
     "gmm": "detector.gmm:make_plain_gmm",
     "mog2": "detector.baselines:Mog2Detector",
     "homo": "detector.baselines:HomographyGmmDetector",
+    "homo-imu": "detector.baselines:make_homo_imu",
     "oracle": "detector.baselines:OracleDetector",
     "fixed": "detector.fixed_point:FixedPointGmmDetector",
     "fixed-carry": "detector.fixed_point:make_fixed_carry",

@@ -1,9 +1,11 @@
 """Reference detectors beside the paper's: OpenCV MOG2 (no compensation), HOMO (image-based compensation of the same
-GMM by a feature-track homography) and an oracle that reads the ground truth. All use detector/postprocess.py.
+GMM by a feature-track homography; ``homo-imu``: the same model warp driven by the motion argument instead) and an
+oracle that reads the ground truth. All use detector/postprocess.py.
 """
 
 from __future__ import annotations
 
+import enum
 import time
 
 import cv2
@@ -52,6 +54,13 @@ class Mog2Detector:
                                                      time.perf_counter() - t0))
 
 
+class Registration(enum.Enum):
+    """Where ``HomographyGmmDetector`` takes each frame's homography from."""
+
+    FEATURES = "features"  # the frames themselves: tracked corners and a RANSAC fit (``homo``)
+    MOTION = "motion"  # the motion argument (the IMU's estimate in a flight, or the truth): ``homo-imu``
+
+
 class HomographyGmmDetector:
     """``homo``: the GMM of ``gmm``/``sw`` compensated by image registration instead of the IMU (the paper's HOMO
     row): Shi–Tomasi corners of the previous frame tracked into the current one by pyramidal Lucas–Kanade, a RANSAC
@@ -61,15 +70,29 @@ class HomographyGmmDetector:
 
     Falls back to the identity warp when fewer than ``min_inliers`` tracks support a homography (counted in
     ``fallback_frames``).
+
+    ``registration=Registration.MOTION`` (``homo-imu``): the same warp and GMM, with the homography of the motion
+    argument (``FrameMotion.homography()`` inverted: previous → current) and no feature tracking; the identity when
+    the motion is None (counted in ``fallback_frames``). Beside ``sw-carry``/``sw-subpix`` on the same motions it
+    separates the registration from the model's representation: a model resampled bilinearly every frame against
+    one carried by whole cells (docs/detector.md, "Textured ground and structures").
     """
 
     name = "homo"
 
     def __init__(self, params: GmmParams | None = None, *, max_corners: int = 400, min_inliers: int = 12,
-                 ransac_threshold_px: float = 2.0, **param_kwargs):
+                 ransac_threshold_px: float = 2.0, registration: Registration | str = Registration.FEATURES,
+                 **param_kwargs):
         if params is not None and param_kwargs:
             raise ValueError(f"HomographyGmmDetector: expected params or keyword parameters, found both "
                              f"({sorted(param_kwargs)})")
+        try:
+            self.registration = Registration(registration)
+        except ValueError:
+            raise ValueError(f"HomographyGmmDetector: registration: expected one of "
+                             f"{[r.value for r in Registration]}, found {registration!r}") from None
+        if self.registration is Registration.MOTION:
+            self.name = "homo-imu"
         self.params = params if params is not None else GmmParams.from_kwargs(**param_kwargs)
         self.max_corners, self.min_inliers, self.ransac_threshold_px = max_corners, min_inliers, ransac_threshold_px
         self.reset()
@@ -98,6 +121,17 @@ class HomographyGmmDetector:
             return np.eye(3)
         return h
 
+    def _motion_homography(self, motion: FrameMotion | None) -> np.ndarray:
+        """previous → current from ``motion`` (``homo-imu``); the identity, counted as a fallback, for no motion or
+        a singular homography."""
+        if motion is not None:
+            try:
+                return np.linalg.inv(motion.homography())
+            except np.linalg.LinAlgError:
+                pass
+        self.fallback_frames += 1
+        return np.eye(3)
+
     def _warp(self, plane: np.ndarray, hmat: np.ndarray, border: float) -> np.ndarray:
         hgt, wid, k = plane.shape
         parts = [plane[..., i:i + 4] for i in range(0, k, 4)]  # warpPerspective takes at most 4 channels
@@ -119,7 +153,10 @@ class HomographyGmmDetector:
             _kernels.gmm_init(self._w, self._m, self._v, gray, p.s0_sq)
             self._prev = gray
             return Detections(np.zeros(gray.shape, bool), (), DetectorStats(0, 0, time.perf_counter() - t0))
-        hmat = self._homography(self._prev, gray)
+        if self.registration is Registration.FEATURES:
+            hmat = self._homography(self._prev, gray)
+        else:
+            hmat = self._motion_homography(motion)
         self.last_homography = hmat
         w = self._warp(self._w, hmat, p.w0)
         v = self._warp(self._v, hmat, p.s0_sq)
@@ -141,6 +178,12 @@ class HomographyGmmDetector:
         boxes = find_objects(mask, p.min_area_px)
         return Detections(mask, boxes, DetectorStats(int(np.count_nonzero(mask)), len(boxes),
                                                      time.perf_counter() - t0))
+
+
+def make_homo_imu(**params) -> HomographyGmmDetector:
+    """``homo-imu``: ``HomographyGmmDetector`` with ``registration=Registration.MOTION`` (keyword parameters as
+    that class's)."""
+    return HomographyGmmDetector(registration=Registration.MOTION, **params)
 
 
 class OracleDetector:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from detector.base import make_detector
-from detector.baselines import HomographyGmmDetector, Mog2Detector, OracleDetector
+from detector.baselines import HomographyGmmDetector, Mog2Detector, OracleDetector, Registration
 from detector.evaluation import SyntheticConfig, evaluate_sequences, sequence_from_frames, synthetic_sequence
 from detector.types import Box, CameraFrame, CameraIntrinsics, FrameMotion, GroundTruthObject, IntruderKind
 
@@ -31,6 +31,30 @@ def test_homography_recovers_translation_and_homo_beats_mog2_on_moving_camera():
                             ["homo", "mog2", "gmm"], warmup_frames=10)
     f = {n: ev.pooled(n).f_measure for n in ev.detectors}
     assert f["homo"] > 0.6 and f["homo"] > 2 * f["mog2"] and f["homo"] > 3 * f["gmm"], f
+
+
+def test_homo_imu_warps_by_the_motion_argument():
+    """``homo-imu`` takes each frame's homography from the motion (inverted: previous → current), tracks no
+    features, falls back to the identity without a motion, and on the rotating camera with the true motions scores
+    as well as ``sw-carry`` and better than the paper's single shift (``sw``), which the roll defeats."""
+    det = make_detector("homo-imu")
+    assert isinstance(det, HomographyGmmDetector) and det.registration is Registration.MOTION
+    assert det.name == "homo-imu" and make_detector("homo").name == "homo"
+    frames = synthetic_sequence(SyntheticConfig(n_frames=40, seed=4, roll_deg_per_frame=0.3))
+    for f in frames[:4]:
+        det.process(f, f.true_motion)
+        if f.index > 0:
+            np.testing.assert_allclose(det.last_homography @ f.true_motion.homography(), np.eye(3), atol=1e-9)
+    assert det.fallback_frames == 0
+    det.process(frames[4], None)
+    assert det.fallback_frames == 1 and np.array_equal(det.last_homography, np.eye(3))
+    ev = evaluate_sequences([sequence_from_frames("rot", frames, [f.true_motion for f in frames])],
+                            ["homo-imu", "sw-carry", "sw"], warmup_frames=10)
+    f = {n: ev.pooled(n).f_measure for n in ev.detectors}
+    assert f["homo-imu"] >= 0.6 and f["homo-imu"] >= 0.95 * f["sw-carry"], f
+    assert ev.pooled("homo-imu").precision > ev.pooled("sw").precision, f
+    with pytest.raises(ValueError, match="registration: expected one of"):
+        HomographyGmmDetector(registration="lidar")
 
 
 def test_mog2_detects_on_static_camera_and_validates_input():
