@@ -6,6 +6,7 @@ rotating body vectors into the world frame (MuJoCo's convention).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,7 +18,8 @@ from detector.types import CameraFrame, ImuSample, IntruderKind
 def _vec(name: str, value: object, n: int) -> np.ndarray:
     """A read-only float64 copy of ``value`` with shape (n,), or ValueError naming the field."""
     arr = np.array(value, dtype=float).reshape(-1)
-    if arr.shape != (n,) or not np.all(np.isfinite(arr)):
+    # math.isfinite over the few values: np.isfinite's verdict, without np.all's per-call cost (several µs)
+    if arr.shape != (n,) or not all(map(math.isfinite, arr.tolist())):
         raise ValueError(f"{name}: expected {n} finite numbers, found {value!r}")
     arr.setflags(write=False)
     return arr

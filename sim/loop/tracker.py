@@ -67,7 +67,9 @@ def _rotation_world_from_body(quat_wxyz: np.ndarray) -> np.ndarray:
     """3×3 rotation (body → world) of the attitude (w, x, y, z), normalised first; ValueError naming
     ``attitude_quat_wxyz`` unless it is 4 finite numbers of non-zero norm."""
     q = np.asarray(quat_wxyz, dtype=float).reshape(-1)
-    if q.shape != (4,) or not np.all(np.isfinite(q)) or float(np.linalg.norm(q)) < 1e-9:
+    # math.isfinite and sqrt(q·q): np.isfinite's verdict and np.linalg.norm's value (its formula for a vector),
+    # without their per-call cost
+    if q.shape != (4,) or not all(map(math.isfinite, q.tolist())) or math.sqrt(float(q.dot(q))) < 1e-9:
         raise ValueError(f"attitude_quat_wxyz: expected a (w, x, y, z) quaternion of 4 finite numbers with a "
                          f"non-zero norm, found {quat_wxyz!r}")
     return matrix_from_quat_wxyz(q)
@@ -188,8 +190,8 @@ class _TrackState:
         self.confirmed = False
 
     def predicted(self) -> tuple[float, float, float]:
-        x = self.kf.x[:, 0]
-        return _wrap_pi(float(x[0])), float(x[2]), 1.0 / max(float(x[4]), 1e-9)
+        x = self.kf.x
+        return _wrap_pi(float(x[0, 0])), float(x[2, 0]), 1.0 / max(float(x[4, 0]), 1e-9)
 
 
 class Tracker:
@@ -211,13 +213,14 @@ class Tracker:
                              f"{frame_period_s!r}")
         self.intrinsics = intrinsics
         self.rotation_cam_from_body = r
+        self._body_from_cam = r.T
         self.frame_period_s = float(frame_period_s)
         self.config = config if config is not None else TrackerConfig()
         self._tracks: list[_TrackState] = []
         self._next_id = 1
         self._t_s: float | None = None
         self._model_dt: float | None = None
-        self._model: tuple[np.ndarray, np.ndarray] = (np.eye(6), np.zeros((2, 2)))
+        self._model: tuple[np.ndarray, np.ndarray, np.ndarray] = (np.eye(6), np.zeros((2, 2)), np.zeros((6, 6)))
 
     # ------------------------------------------------------------------ public
     def reset(self) -> None:
@@ -238,7 +241,7 @@ class Tracker:
         if not math.isfinite(t_s) or (self._t_s is not None and t_s <= self._t_s):
             raise ValueError(f"Tracker.update: t_s: expected a finite time after the previous frame's "
                              f"{self._t_s!r} s, found {t_s!r}")
-        r_wc = _rotation_world_from_body(attitude_quat_wxyz) @ self.rotation_cam_from_body.T
+        r_wc = _rotation_world_from_body(attitude_quat_wxyz) @ self._body_from_cam
         dt = self.frame_period_s if self._t_s is None else t_s - self._t_s
         self._t_s = float(t_s)
         measurements = [self._measure(b, r_wc) for b in boxes]
@@ -267,10 +270,10 @@ class Tracker:
             while len(tr.history) > cfg.n_window:
                 tr.history.popleft()
             if not tr.confirmed:
-                if sum(tr.history) >= cfg.m_hits:
+                recent_hits = sum(tr.history)
+                if recent_hits >= cfg.m_hits:
                     tr.confirmed = True
-                elif tr.age_frames >= cfg.n_window or \
-                        sum(tr.history) + (cfg.n_window - tr.age_frames) < cfg.m_hits:
+                elif tr.age_frames >= cfg.n_window or recent_hits + (cfg.n_window - tr.age_frames) < cfg.m_hits:
                     continue  # cannot reach M hits within its first N frames: a false alarm
             elif tr.misses_in_view >= cfg.max_misses or tr.consecutive_misses >= cfg.max_coast_frames:
                 continue
@@ -289,13 +292,26 @@ class Tracker:
         cx = 0.5 * (box.x0 + box.x1)
         cy = 0.5 * (box.y0 + box.y1)
         # rows: the centre's ray, the outer top-left and bottom-right corners' rays (camera axes, unit)
-        rays = self.intrinsics.pixel_to_ray_cam([cx, box.x0 - 0.5, box.x1 + 0.5], [cy, box.y0 - 0.5, box.y1 + 0.5])
-        size = float(np.arccos(np.clip(rays[1] @ rays[2], -1.0, 1.0)))
+        rays = self._rays_cam((cx, box.x0 - 0.5, box.x1 + 0.5), (cy, box.y0 - 0.5, box.y1 + 0.5))
+        size = float(np.arccos(min(max(float(rays[1] @ rays[2]), -1.0), 1.0)))
         los = r_wc @ rays[0]
         az, el = bearing_of(los)
         w, h = self.intrinsics.width_px, self.intrinsics.height_px
         clipped = box.x0 <= 0 or box.y0 <= 0 or box.x1 >= w - 1 or box.y1 >= h - 1
         return BearingMeasurement(az, el, size, los, box, clipped)
+
+    def _rays_cam(self, us_px: tuple[float, ...], vs_px: tuple[float, ...]) -> np.ndarray:
+        """``CameraIntrinsics.pixel_to_ray_cam`` of the pixels (us_px[i], vs_px[i]), (n, 3), the same bits: each
+        value's arithmetic in the same order (its norm over the last axis sums x² + y² + 1 left to right), on
+        Python floats instead of a dozen small numpy calls."""
+        k = self.intrinsics
+        rows = []
+        for u, v in zip(us_px, vs_px, strict=True):
+            x = (float(u) - k.cx_px) / k.fx_px
+            y = (float(v) - k.cy_px) / k.fy_px
+            n = math.sqrt(x * x + y * y + 1.0)
+            rows.append((x / n, y / n, 1.0 / n))
+        return np.array(rows)
 
     def _in_view(self, tr: _TrackState, r_wc: np.ndarray) -> bool:
         """Whether the track's predicted bearing projects into the image (a miss there is a detector miss; out
@@ -335,25 +351,29 @@ class Tracker:
             track.confirmed = True
         return track
 
-    def _motion_model(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
-        """F (6, 6) and the unit-variance white-acceleration block (2, 2) for a step of ``dt`` s (cached: the
-        camera period repeats)."""
+    def _motion_model(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """F (6, 6), the unit-variance white-acceleration block (2, 2) and the process noise Q (6, 6) without its
+        azimuth block (which depends on the elevation) for a step of ``dt`` s (cached: the camera period
+        repeats)."""
         if self._model_dt is None or abs(self._model_dt - dt) > 1e-9:
+            cfg = self.config
             self._model_dt = dt
-            self._model = (np.kron(np.eye(3), np.array([[1.0, dt], [0.0, 1.0]])), Q_discrete_white_noise(2, dt, 1.0))
+            q1 = Q_discrete_white_noise(2, dt, 1.0)
+            q = np.zeros((6, 6))
+            q[2:4, 2:4] = q1 * cfg.bearing_accel_radps2 ** 2
+            q[4:6, 4:6] = q1 * cfg.inverse_size_accel_per_s2 ** 2
+            self._model = (np.kron(np.eye(3), np.array([[1.0, dt], [0.0, 1.0]])), q1, q)
         return self._model
 
     def _predict(self, tr: _TrackState, dt: float) -> None:
         cfg = self.config
-        f, q1 = self._motion_model(dt)
+        f, q1, q_rest = self._motion_model(dt)
         kf = tr.kf
         kf.F = f
         cos_el = max(math.cos(float(kf.x[2, 0])), 1e-3)
-        q = np.zeros((6, 6))
+        q = q_rest.copy()
         # azimuth rate per unit line-of-sight rate grows as 1/cos(el): its noise does too
         q[0:2, 0:2] = q1 * (cfg.bearing_accel_radps2 / cos_el) ** 2
-        q[2:4, 2:4] = q1 * cfg.bearing_accel_radps2 ** 2
-        q[4:6, 4:6] = q1 * cfg.inverse_size_accel_per_s2 ** 2
         kf.predict(Q=q)
         kf.x[0, 0] = _wrap_pi(float(kf.x[0, 0]))
         if kf.x[4, 0] < 1.0:  # ρ = 1/θ >= 1 for any box inside a < 57° diagonal: keep the inverse finite
@@ -378,7 +398,9 @@ class Tracker:
         if not self._tracks or not measurements:
             return {}
         pred = np.array([_unit(*tr.predicted()[:2]) for tr in self._tracks])
-        meas = np.array([m.line_of_sight / np.linalg.norm(m.line_of_sight) for m in measurements])
+        # sqrt(v·v): np.linalg.norm's formula for a vector, without its per-call cost
+        meas = np.array([m.line_of_sight / math.sqrt(float(m.line_of_sight.dot(m.line_of_sight)))
+                         for m in measurements])
         cost = np.arccos(np.clip(pred @ meas.T, -1.0, 1.0))
         gates = np.array([self._gate_rad(tr) for tr in self._tracks])
         inside = cost <= gates[:, None]
@@ -389,6 +411,10 @@ class Tracker:
             clipped = np.array([m.clipped for m in measurements])[None, :]
             # a clipped box may be any amount smaller than the object: only too large a box is out of the gate
             inside &= np.where(clipped, log_ratio, np.abs(log_ratio)) <= math.log(self.config.size_gate_ratio)
+        if not inside.any():
+            return {}  # every pair is outside its gate: whatever the assignment, none is kept
+        if inside.shape == (1, 1):
+            return {0: 0}  # one track, one box, inside the gate: the only assignment there is
         rows, cols = linear_sum_assignment(np.where(inside, cost, _UNASSIGNABLE))
         return {int(i): int(j) for i, j in zip(rows, cols, strict=True) if inside[i, j]}
 
@@ -397,21 +423,20 @@ class Tracker:
         az_pred = float(kf.x[0, 0])
         z = np.array([[az_pred + _wrap_pi(m.azimuth_rad - az_pred)], [m.elevation_rad],
                       [1.0 / m.angular_size_rad]])
-        r = self._measurement_noise(m.angular_size_rad, m.elevation_rad)
         if m.clipped:
             # bearing only: the size is a lower bound, and the centre may be off by up to half the object
             sb = self._bearing_noise_rad() + 0.5 * tr.predicted()[2]
             cos_el = max(math.cos(m.elevation_rad), 1e-3)
             kf.update(z[:2], R=np.diag([(sb / cos_el) ** 2, sb ** 2]), H=kf.H[:2])
         else:
-            kf.update(z, R=r)
+            kf.update(z, R=self._measurement_noise(m.angular_size_rad, m.elevation_rad))
         kf.x[0, 0] = _wrap_pi(float(kf.x[0, 0]))
         if kf.x[4, 0] < 1.0:
             kf.x[4, 0] = 1.0
 
     def _snapshot(self, tr: _TrackState) -> Track:
-        x = tr.kf.x[:, 0]
-        rho, rho_rate = float(x[4]), float(x[5])
+        x = tr.kf.x[:, 0].tolist()
+        rho, rho_rate = x[4], x[5]
         theta = 1.0 / rho
         theta_rate = -rho_rate / rho ** 2
         tau = -rho / rho_rate if rho_rate < 0 else math.inf
@@ -422,8 +447,8 @@ class Tracker:
         window = min(len(tr.history), self.config.n_window)
         return Track(
             track_id=tr.track_id, t_s=tr.t_s, status=status,
-            azimuth_rad=_wrap_pi(float(x[0])), elevation_rad=float(x[2]),
-            azimuth_rate_radps=float(x[1]), elevation_rate_radps=float(x[3]),
+            azimuth_rad=_wrap_pi(x[0]), elevation_rad=x[2],
+            azimuth_rate_radps=x[1], elevation_rate_radps=x[3],
             angular_size_rad=theta, angular_size_rate_radps=theta_rate, tau_s=tau,
             age_frames=tr.age_frames, hits=tr.hits, consecutive_misses=tr.consecutive_misses,
             confidence=sum(tr.history) / window, box=tr.box,
