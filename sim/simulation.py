@@ -105,6 +105,8 @@ def _imu_samples(rows: np.ndarray) -> tuple[ImuSample, ...]:
 
 
 _NO_ROWS = np.zeros((1, K.NOMINAL_COLS))  # a stand-in table for inputs a frame does not read
+_NO_IMU_NOISE = np.zeros((0, 12))  # a frame without IMU ticks: no deviates, no readings
+_NO_IMU_OUT = np.zeros((0, 7))
 
 # Airframe drag F = -(½ρ·CdA·|v| + k_lin)·v (QuadrotorParams.drag_force_n), evaluated per physics tick inline with the
 # same operation order.
@@ -268,14 +270,19 @@ class Simulation:
         self._set_intruders(0.0)
         mujoco.mj_forward(m, d)
 
-    def _set_intruders(self, t_s: float) -> None:
+    def _set_intruders(self, t_s: float) -> tuple[IntruderState, ...]:
+        """Pose the intruders at ``t_s`` and return their true states there (object-id order; each trajectory
+        evaluated once, a pure function of time)."""
         d = self.data
+        states = []
         for k, body in enumerate(self.world.intruders):
             p, v = body.member.trajectory.state(t_s)
             q, self._intruder_yaw[k] = heading_quat_wxyz(v, self._intruder_yaw[k])
             d.mocap_pos[body.mocap_id] = p
             d.mocap_quat[body.mocap_id] = q
+            states.append(IntruderState(body.member.object_id, body.kind, p, v))
         self.world.parts.apply(d.qpos, d.qvel, t_s)
+        return tuple(states)
 
     def _nominal_reference(self, t_s: float) -> list[float]:
         """The mission path's reference at a control tick, one ``nominal`` row of ``sim._flight_kernels.run_ticks``:
@@ -308,13 +315,12 @@ class Simulation:
         return rows
 
     def _ego_state(self, t_s: float) -> EgoState:
-        d = self.data
         return EgoState(
             t_s=t_s,
-            position_m=d.qpos[self._qadr:self._qadr + 3].copy(),
-            velocity_mps=d.qvel[self._vadr:self._vadr + 3].copy(),
-            quat_wxyz=d.qpos[self._qadr + 3:self._qadr + 7].copy(),
-            body_rates_radps=d.qvel[self._vadr + 3:self._vadr + 6].copy(),
+            position_m=self._qpos_pos.copy(),
+            velocity_mps=self._qvel_lin.copy(),
+            quat_wxyz=self._qpos_quat.copy(),
+            body_rates_radps=self._qvel_rot.copy(),
         )
 
     def mission(self, t_s: float) -> MissionReference:
@@ -493,20 +499,22 @@ class Simulation:
         wind_noise = self._wind.rng.standard_normal((n_wind, per_step)) if n_wind > 0 and per_step else _NO_ROWS
         imu_first = -(-first // div_i)
         n_imu = max(last_tick // div_i - imu_first + 1, 0) if self.imu else 0
-        imu_noise = self._imu.rng.standard_normal((n_imu, 12))
-        imu_out = np.empty((n_imu, 7))
+        if n_imu:
+            imu_noise = self._imu.rng.standard_normal((n_imu, 12))
+            imu_out = np.empty((n_imu, 7))
+        else:  # no IMU tick (or no IMU): nothing drawn, as a draw of 0 deviates leaves the stream where it is
+            imu_noise, imu_out = _NO_IMU_NOISE, _NO_IMU_OUT
         sp_first = -(-first // div_c)
         setpoints = np.empty((max(last_tick // div_c - sp_first + 1, 0), 3))
         args = (cmd, nominal, wind_noise, wind_first, imu_noise, imu_out, imu_first, setpoints, sp_first)
         self._advance(last_tick, K.PHASE_STEP1, *args)  # the ticks before the frame's own
         t_s = last_tick / self.physics_hz
-        self._set_intruders(t_s)  # kinematic intruders at the frame time (module docstring, step 1)
+        intruders = self._set_intruders(t_s)  # kinematic intruders at the frame time (module docstring, step 1)
         self._advance(last_tick, K.PHASE_STEP2, *args)  # loads, mj_step1, control
         ego = self._ego_state(t_s)
         frame = self._camera.capture(k, t_s, render=self.render)
-        intruders = self.intruder_states(t_s)
         self._advance(last_tick + 1, K.PHASE_STEP1, *args)  # mj_step2, IMU
-        imu = _imu_samples(imu_out)
+        imu = _imu_samples(imu_out) if n_imu else ()
         if self._pending_imu:
             imu, self._pending_imu = tuple(self._pending_imu) + imu, []
         self._frame_index = k

@@ -397,6 +397,8 @@ class Tracker:
         """Track index → measurement index, one-to-one, inside the gates."""
         if not self._tracks or not measurements:
             return {}
+        if len(self._tracks) == 1 and len(measurements) == 1:
+            return self._associate_one(self._tracks[0], measurements[0])
         pred = np.array([_unit(*tr.predicted()[:2]) for tr in self._tracks])
         # sqrt(v·v): np.linalg.norm's formula for a vector, without its per-call cost
         meas = np.array([m.line_of_sight / math.sqrt(float(m.line_of_sight.dot(m.line_of_sight)))
@@ -417,6 +419,21 @@ class Tracker:
             return {0: 0}  # one track, one box, inside the gate: the only assignment there is
         rows, cols = linear_sum_assignment(np.where(inside, cost, _UNASSIGNABLE))
         return {int(i): int(j) for i, j in zip(rows, cols, strict=True) if inside[i, j]}
+
+    def _associate_one(self, tr: _TrackState, m: BearingMeasurement) -> dict[int, int]:
+        """``_associate`` of one track and one box, the same values computed on scalars: the 1 × 1 matrix product
+        is the vectors' dot product, and np.arccos and np.log give the same bits on a float as on an array of
+        one; the assignment of a 1 × 1 problem is that pair."""
+        az, el, theta = tr.predicted()
+        los = m.line_of_sight
+        cost = float(np.arccos(min(max(float(_unit(az, el) @ (los / math.sqrt(float(los.dot(los))))), -1.0),
+                                   1.0)))
+        inside = cost <= self._gate_rad(tr)
+        if inside and self.config.size_gate_ratio > 0:
+            log_ratio = float(np.log(m.angular_size_rad / theta))
+            # a clipped box may be any amount smaller than the object: only too large a box is out of the gate
+            inside = (log_ratio if m.clipped else abs(log_ratio)) <= math.log(self.config.size_gate_ratio)
+        return {0: 0} if inside else {}
 
     def _correct(self, tr: _TrackState, m: BearingMeasurement) -> None:
         kf = tr.kf
