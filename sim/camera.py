@@ -330,6 +330,9 @@ class EgoCamera:
             if entry is not None:
                 self._geom_object[g] = index_of[entry[0]]
         self._object_geoms = [np.flatnonzero(self._geom_object == k) for k in range(len(object_ids) + 1)]
+        # the geoms' bounding-sphere radii per object (model constants), C-contiguous for _project_spheres
+        self._object_rbound = [np.ascontiguousarray(model.geom_rbound[g], dtype=np.float64)
+                               for g in self._object_geoms]
         self._prev_rotation: np.ndarray | None = None
         # Camera axes (OpenCV) as rows in the coordinates of the body the camera is mounted on.
         q = model.cam_quat[cam_id]
@@ -383,13 +386,13 @@ class EgoCamera:
     def _geometric_objects(self, pose: CameraPose) -> tuple[GroundTruthObject, ...]:
         """Ground truth from geometry alone (module docstring, physics-only frames), object-id order."""
         out = []
+        geom_xpos, position, rotation = self.data.geom_xpos, pose.position_m, pose.rotation_world_from_cam
         for k in range(1, len(self._object_ids)):
             geoms = self._object_geoms[k]
             if geoms.size == 0:
                 continue
-            centres = (self.data.geom_xpos[geoms] - pose.position_m) @ pose.rotation_world_from_cam
-            found = project_bounding_spheres(centres, self.model.geom_rbound[geoms], self.intrinsics,
-                                             self._znear_m)
+            centres = (geom_xpos[geoms] - position) @ rotation
+            found = project_bounding_spheres(centres, self._object_rbound[k], self.intrinsics, self._znear_m)
             if found is not None:
                 box, visible = found
                 out.append(self._ground_truth(k, pose, box, visible))
@@ -501,13 +504,14 @@ class EgoCamera:
     def _ground_truth(self, k: int, pose: CameraPose, box: Box, visible_px: int) -> GroundTruthObject:
         root = self.data.xpos[self._root_body[k]]
         u, v, _ = pose.project(self.intrinsics, root)
+        d = root - pose.position_m
         kind = self._kinds[k]
         assert kind is not None
         return GroundTruthObject(
             object_id=int(self._object_ids[k]),
             kind=kind,
             box=box,
-            range_m=float(np.linalg.norm(root - pose.position_m)),
+            range_m=math.sqrt(float(d.dot(d))),  # np.linalg.norm's formula for a vector, without its call cost
             center_px=(u, v),
             visible_px=int(visible_px),
         )

@@ -118,7 +118,12 @@ class CommandEnvelope:
             v[:2] *= self.max_horizontal_speed_mps / h
         v[2] = min(max(v[2], -self.max_descent_rate_mps), self.max_climb_rate_mps)
         r = min(max(command.yaw_rate_radps, -self.max_yaw_rate_radps), self.max_yaw_rate_radps)
-        return VelocityCommand(v, r)
+        # what VelocityCommand(v, r) holds, without re-checking: v is a fresh float64 (3,) copy of a checked
+        # command's finite values, scaled down or clipped, and r a finite rate clipped to finite limits
+        v.setflags(write=False)
+        clipped = object.__new__(VelocityCommand)
+        clipped.__dict__.update(velocity_mps=v, yaw_rate_radps=float(r))
+        return clipped
 
 
 @dataclass(frozen=True)

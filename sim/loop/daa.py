@@ -549,6 +549,11 @@ class _Approach:
         self.t_cpa_s = math.nan
         self.at_cpa = np.full(3, np.nan)
         self.entry: dict[str, float | None] = dict.fromkeys(VOLUME_PROFILES)
+        # the profiles not entered yet, each with the distance inside which any entry must lie (the sphere's
+        # radius; the cylinder's corner, hypot(horizontal, vertical)), grown by a relative 1e-9 against rounding
+        self._pending = [(name, profile, (radii_m + profile.horizontal_m if profile.spheres
+                                          else math.hypot(profile.horizontal_m, profile.vertical_m)) * (1 + 1e-9))
+                         for name, profile in VOLUME_PROFILES.items()]
 
     def add(self, t_s: float, rel: np.ndarray) -> None:
         """``rel``: (3,) float m, this frame's relative position (not modified later)."""
@@ -562,13 +567,18 @@ class _Approach:
             self.t_cpa_s = t0 + s * (t_s - t0)
             self.at_cpa = d0 + s * (rel - d0)
         dots = None
-        for name, profile in VOLUME_PROFILES.items():
-            if self.entry[name] is None:
-                if dots is None:
-                    dots = _SegmentDots(d0, b, d0b, bb)
-                se = dots.volume_entry(profile, self.radii_m)
-                if se is not None:
-                    self.entry[name] = t0 + se * (t_s - t0)
+        entered = False
+        for name, profile, reach_m in self._pending:
+            if dist > reach_m:
+                continue  # the segment never comes this close: it cannot enter the volume (the test would say None)
+            if dots is None:
+                dots = _SegmentDots(d0, b, d0b, bb)
+            se = dots.volume_entry(profile, self.radii_m)
+            if se is not None:
+                self.entry[name] = t0 + se * (t_s - t0)
+                entered = True
+        if entered:
+            self._pending = [p for p in self._pending if self.entry[p[0]] is None]
         self.prev = (t_s, rel)
 
     def volumes(self) -> tuple[VolumeEntry, ...]:
@@ -665,9 +675,10 @@ class DaaMonitor:
         ranges = {}
         for oid, tally in self._tallies.items():
             p = np.asarray(states[oid].position_m, float)
-            tally.flown.add(t, p - ego_p)
+            rel = p - ego_p
+            tally.flown.add(t, rel)
             tally.mission.add(t, p - mission_p)
-            ranges[oid] = _norm(p - ego_p)
+            ranges[oid] = _norm(rel)
         if step.crash is not None and self._crash is None:
             self._crash = step.crash
 

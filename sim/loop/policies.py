@@ -128,10 +128,10 @@ class EscapeManoeuvre:
         c = self.config
         env = obs.envelope
         v_mission = np.asarray(obs.mission.velocity_mps, float)
-        speed = max(float(np.hypot(v_mission[0], v_mission[1])), c.min_escape_speed_mps)
+        mission_speed = float(np.hypot(v_mission[0], v_mission[1]))
+        speed = max(mission_speed, c.min_escape_speed_mps)
         speed = min(speed, env.max_horizontal_speed_mps)
-        course = obs.mission.yaw_rad if np.hypot(v_mission[0], v_mission[1]) < 1e-6 \
-            else math.atan2(v_mission[1], v_mission[0])
+        course = obs.mission.yaw_rad if mission_speed < 1e-6 else math.atan2(v_mission[1], v_mission[0])
         relative = _wrap_pi(azimuth_rad - course)  # > 0: the threat is left of the course
         away = -1.0 if relative > -math.radians(c.head_on_deg) else 1.0  # -1: turn right (clockwise)
         heading = course + away * math.radians(c.escape_turn_deg)
@@ -149,7 +149,7 @@ def _wrap_pi(a: float) -> float:
 
 def _heading_rad(quat_wxyz: np.ndarray) -> float:
     """Heading (rad, from world +x towards +y) of the body x axis of attitude ``quat_wxyz`` (w, x, y, z)."""
-    w, x, y, z = (float(c) for c in quat_wxyz)
+    w, x, y, z = np.asarray(quat_wxyz, float).tolist()
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 

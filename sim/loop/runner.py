@@ -42,11 +42,11 @@ from detector.base import make_detector
 from detector.egomotion import EgoMotionEstimator
 from scenarios.loader import override_duration, scenario_to_dict
 from scenarios.schema import Scenario
-from sim.controller import quat_mul
+from sim._flight_kernels import qmul
 from sim.loop.daa import DaaConfig, DaaMonitor, RunInfo, RunMetrics
 from sim.loop.policies import make_policy, policy_params
 from sim.loop.tracker import Tracker, TrackerConfig
-from sim.loop.types import Alert, EgoEstimate, LoopFrame, Policy, PolicyObservation
+from sim.loop.types import Alert, EgoEstimate, LoopFrame, Policy, PolicyObservation, _copy_with
 from sim.types import VelocityCommand
 
 FrameCallback = Callable[[LoopFrame], None]
@@ -219,6 +219,7 @@ class LoopRunner:
         self._rng = np.random.Generator(np.random.PCG64(ss))
         noise = self.config.attitude_noise
         self._attitude_bias_rad = self._rng.normal(0.0, math.radians(noise.bias_sigma_deg), 3)
+        self._attitude_sigma_rad = math.radians(noise.sigma_deg)
         self._queue: deque[VelocityCommand | None] = deque([None] * self.config.delay_frames(self.sim.camera_period_s))
         self._applied: VelocityCommand | None = None
         self._trace = []
@@ -237,10 +238,8 @@ class LoopRunner:
         if decision is not None and not isinstance(decision, VelocityCommand):
             raise TypeError(f"LoopRunner.step: decision: expected VelocityCommand or None, found "
                             f"{type(decision).__name__}")
-        p = self._pending
-        frame = LoopFrame(step=p.step, motion=p.motion, detections=p.detections, tracks=p.tracks,
-                          ego_estimate=p.ego_estimate, mission=p.mission, decision=decision, applied=p.applied,
-                          alert=alert)
+        # the pending frame with its decision: a copy with two fields set (its other fields are already checked)
+        frame = _copy_with(self._pending, decision=decision, alert=alert)
         self._complete(frame)
         if frame.step.frame.index >= self.sim.n_frames - 1 or frame.step.crash is not None:
             self._done = True
@@ -333,9 +332,9 @@ class LoopRunner:
         t0 = time.perf_counter()
         detections = self.detector.process(step.frame, motion)
         self._detector_s += time.perf_counter() - t0
-        noise = self.config.attitude_noise
-        rotvec = self._attitude_bias_rad + self._rng.normal(0.0, math.radians(noise.sigma_deg), 3)
-        quat = quat_mul(step.ego.quat_wxyz, _quat_from_rotvec(rotvec))  # the error in the body frame
+        rotvec = self._attitude_bias_rad + self._rng.normal(0.0, self._attitude_sigma_rad, 3)
+        # the error in the body frame: q_true ⊗ q_error (sim.controller.quat_mul's product, on the floats)
+        quat = np.array(qmul(*step.ego.quat_wxyz.tolist(), *_quat_from_rotvec(rotvec)))
         estimate = EgoEstimate(t_s, step.ego.position_m, step.ego.velocity_mps, quat / math.sqrt(quat.dot(quat)))
         tracks = self._tracker.update(t_s, detections.boxes, estimate.quat_wxyz)
         return LoopFrame(step=step, motion=motion, detections=detections, tracks=tracks, ego_estimate=estimate,
@@ -358,8 +357,8 @@ class LoopRunner:
         self._trace.append(frame.without_images())
 
 
-def _quat_from_rotvec(rotvec: np.ndarray) -> np.ndarray:
-    """Unit quaternion (w, x, y, z), (4,), of the rotation vector ``rotvec`` (rad, (3,)): angle θ = |rotvec|,
+def _quat_from_rotvec(rotvec: np.ndarray) -> tuple[float, float, float, float]:
+    """Unit quaternion (w, x, y, z), 4 floats, of the rotation vector ``rotvec`` (rad, (3,)): angle θ = |rotvec|,
     q = (cos θ/2, sin(θ/2)/θ · rotvec), with the Taylor series of sin(θ/2)/θ below θ = 1e-3 rad (the formula and
     branch of scipy's ``Rotation.from_rotvec``, without its per-call overhead)."""
     r0, r1, r2 = float(rotvec[0]), float(rotvec[1]), float(rotvec[2])
@@ -369,7 +368,7 @@ def _quat_from_rotvec(rotvec: np.ndarray) -> np.ndarray:
         scale = 0.5 - a2 / 48 + a2 * a2 / 3840
     else:
         scale = math.sin(angle / 2) / angle
-    return np.array([math.cos(angle / 2), scale * r0, scale * r1, scale * r2])
+    return math.cos(angle / 2), scale * r0, scale * r1, scale * r2
 
 
 def _plain(value: object) -> object:
