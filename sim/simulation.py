@@ -221,6 +221,15 @@ class Simulation:
         if self._nominal_of is not self.world.nominal:
             self._nominal_of, self._nominal_rows = self.world.nominal, np.empty((0, K.NOMINAL_COLS))
         self._pending_imu: list[ImuSample] = self._preflight_imu(ego.imu.preflight_s)
+        # the kernel's leading arguments, fixed for the run (arrays it updates in place; looked up once, not on
+        # each of a frame's three calls)
+        d = self.data
+        self._kernel_args = (
+            self._mj_step1, self._mj_step2, self.model._address, d._address, d.qpos, d.qvel, self._xfrc_ego,
+            self._xmat_ego_flat, d.ctrl, d.sensordata, d.geom_xpos, d.geom_xmat, self._k_ints, self._k_floats,
+            self.controller.consts, self.controller.state, self._wind.gust.value, self._wind.torque.value,
+            self._imu.consts, self._imu.state, self._sim_state,
+        )  # fmt: skip
 
     def reset(self, seed: int | None = None) -> None:
         """Start a new run on the same compiled world, renderer and GL context: the next ``step_frame`` returns
@@ -442,12 +451,9 @@ class Simulation:
         d = self.data
         while True:
             code = K.run_ticks(
-                self._mj_step1, self._mj_step2, self.model._address, d._address, d.qpos, d.qvel, self._xfrc_ego,
-                self._xmat_ego_flat, d.ctrl, d.sensordata, d.geom_xpos, d.geom_xmat, self._k_ints, self._k_floats,
-                self.controller.consts, self.controller.state, self._wind.gust.value, self._wind.torque.value,
-                self._imu.consts, self._imu.state, self._sim_state, command, nominal, 0, wind_noise, wind_first,
-                imu_noise, imu_out, imu_first, setpoints, setpoint_first, self._cand, self._cand_plane, self._cand_reach, self._tick,
-                self._phase, end_tick, end_phase, self._crash is None,
+                *self._kernel_args, command, nominal, 0, wind_noise, wind_first, imu_noise, imu_out, imu_first,
+                setpoints, setpoint_first, self._cand, self._cand_plane, self._cand_reach, self._tick, self._phase,
+                end_tick, end_phase, self._crash is None,
             )  # fmt: skip
             self._tick, self._phase = divmod(int(code), 3)
             if self._tick == end_tick and self._phase == end_phase:
