@@ -156,6 +156,10 @@ class Simulation:
         self._act_ids = np.array(self.world.actuator_ids)
         self._gyro_adr = int(self.model.sensor("imu_gyro").adr[0])
         self._accel_adr = int(self.model.sensor("imu_accel").adr[0])
+        if not self.imu and self.model.nsensor == 2:
+            # the IMU's gyro and accelerometer are the model's only sensors and nothing reads them: MuJoCo skips
+            # them (the accelerometer's post-constraint pass included); the dynamics do not read sensor values
+            self.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
         self._ego_geom = self.world.ego_collision_geom_id
         # views into MjData (its arrays are allocated once; mj_resetData keeps them)
         self._qvel_lin = self.data.qvel[self._vadr:self._vadr + 3]
@@ -164,6 +168,7 @@ class Simulation:
         self._qvel_rot = self.data.qvel[self._vadr + 3:self._vadr + 6]
         self._xmat_ego_flat = self.data.xmat[self._ego]
         self._xfrc_ego = self.data.xfrc_applied[self._ego]
+        self._mocap_pos, self._mocap_quat = self.data.mocap_pos, self.data.mocap_quat
         self._init_kernel()
 
         try:
@@ -287,8 +292,8 @@ class Simulation:
         for k, body in enumerate(self.world.intruders):
             p, v = body.member.trajectory.state(t_s)
             q, self._intruder_yaw[k] = heading_quat_wxyz(v, self._intruder_yaw[k])
-            d.mocap_pos[body.mocap_id] = p
-            d.mocap_quat[body.mocap_id] = q
+            self._mocap_pos[body.mocap_id] = p
+            self._mocap_quat[body.mocap_id] = q
             states.append(IntruderState(body.member.object_id, body.kind, p, v))
         self.world.parts.apply(d.qpos, d.qvel, t_s)
         return tuple(states)

@@ -93,6 +93,19 @@ def test_reset_to_a_seed_equals_a_fresh_simulation_physics_only():
         _assert_same_steps(want, _record(sim, n), images=False)
 
 
+def test_no_imu_flies_the_same_states_bit_for_bit():
+    # imu=False makes no IMU readings (and lets MuJoCo skip its sensors): everything else is the same run,
+    # commanded and on the mission path, intruders, ground truth and set-points included
+    sc = _scenario(intruders=_flock_and_uav())
+    with Simulation(sc, seed=5, render=False) as with_imu, Simulation(sc, seed=5, render=False, imu=False) as no_imu:
+        for k in range(40):
+            command = VelocityCommand([3.0, 2.0, 1.0], 0.3) if 10 <= k < 25 else None
+            a, b = with_imu.step_frame(command), no_imu.step_frame(command)
+            assert a.imu and not b.imu
+            _assert_same_steps([dataclasses.replace(a, imu=())], [b], images=False)
+            np.testing.assert_array_equal(with_imu.frame_setpoints_mps, no_imu.frame_setpoints_mps)
+
+
 @pytest.mark.render
 def test_reset_to_a_seed_equals_a_fresh_simulation_rendered():
     sc = _scenario(intruders=_flock_and_uav())
