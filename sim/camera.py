@@ -280,6 +280,9 @@ class EgoCamera:
             names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_CAMERA, i) for i in range(model.ncam)]
             raise ValueError(f"EgoCamera: expected a camera named {camera_name!r} in the model, found {names}")
         self.camera_id = cam_id
+        # views of the camera's pose in MjData (its arrays are allocated once; mj_resetData keeps them)
+        self._cam_xmat = data.cam_xmat[cam_id].reshape(3, 3)
+        self._cam_xpos = data.cam_xpos[cam_id]
         if np.any(model.cam_sensorsize[cam_id] > 0):
             raise ValueError(
                 f"EgoCamera: camera {camera_name!r} is defined by sensorsize/focal; expected a fovy camera "
@@ -364,8 +367,8 @@ class EgoCamera:
     # ------------------------------------------------------------------ geometry
     def pose(self) -> CameraPose:
         """The camera's current pose (OpenCV axes) from ``data`` (valid after mj_forward / mj_step)."""
-        rot = self.data.cam_xmat[self.camera_id].reshape(3, 3) @ MJ_TO_CV
-        return CameraPose(self.data.cam_xpos[self.camera_id].copy(), rot)
+        rot = self._cam_xmat @ MJ_TO_CV
+        return CameraPose(self._cam_xpos.copy(), rot)
 
     def angular_velocity_cam_radps(self) -> np.ndarray:
         """Camera angular velocity (rad/s, (3,)) in OpenCV camera axes."""

@@ -335,6 +335,11 @@ class PartMotion:
     phase_rad: np.ndarray
     rate_radps: np.ndarray
 
+    @functools.cached_property
+    def _rate_amplitude(self) -> np.ndarray:
+        """amplitude · omega (rad/s, (n,)): the first product of the rate, the same for every t."""
+        return self.amplitude_rad * self.omega_radps
+
     def apply(self, qpos: np.ndarray, qvel: np.ndarray, t_s: float) -> None:
         """Write the joint angles and rates at ``t_s`` into ``qpos``/``qvel`` (MjData arrays, in place)."""
         if len(self.qpos_adr) == 0:
@@ -342,7 +347,7 @@ class PartMotion:
         arg = self.omega_radps * t_s + self.phase_rad
         spin = np.mod(self.rate_radps * t_s, 2 * np.pi)  # keep spinning rotors' angles small for precision
         qpos[self.qpos_adr] = self.offset_rad + self.amplitude_rad * np.sin(arg) + spin
-        qvel[self.dof_adr] = self.amplitude_rad * self.omega_radps * np.cos(arg) + self.rate_radps
+        qvel[self.dof_adr] = self._rate_amplitude * np.cos(arg) + self.rate_radps
 
 
 @dataclass(frozen=True)

@@ -669,7 +669,7 @@ class DaaMonitor:
         ego_p = np.asarray(step.ego.position_m, float)
         mission_p = np.asarray(frame.mission.position_m, float)
         states = {s.object_id: s for s in step.intruders}
-        if set(states) != set(self._tallies):
+        if states.keys() != self._tallies.keys():
             raise ValueError(f"DaaMonitor.update: frame {index}: expected the intruders {sorted(self._tallies)}, "
                              f"found {sorted(states)}")
         ranges = {}
