@@ -120,8 +120,9 @@ class Simulation:
     offsets and looks. The world seed (``scenario.world.seed``, default ``scenario.seed``) fixes terrain, sky and
     structures (``world_seed``). ``render=False``: physics-only frames: no renderer and no GL context is created,
     ``gray`` is an empty (0, 0) array and the ground truth comes from geometry (``sim.camera``). ``imu=False``: no
-    IMU readings are made (``SimStep.imu`` is empty); nothing else changes, since the IMU has its own random stream
-    and nothing in the simulation reads it (for a consumer that does not either, e.g. the loop on oracle boxes).
+    IMU readings are made (``SimStep.imu`` is empty) and MuJoCo's sensor stage is off (the IMU's gyro and
+    accelerometer are the model's only sensors); nothing else changes, since the IMU has its own random stream and
+    nothing in the simulation reads it (for a consumer that does not either, e.g. the loop on oracle boxes).
     ``reset(seed)`` restarts the run on the same compiled world (and the same GL context).
 
     Attributes (units): ``seed``, ``world_seed``; ``intrinsics`` (CameraIntrinsics); ``rotation_cam_from_body``
