@@ -280,6 +280,9 @@ class EgoCamera:
             names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_CAMERA, i) for i in range(model.ncam)]
             raise ValueError(f"EgoCamera: expected a camera named {camera_name!r} in the model, found {names}")
         self.camera_id = cam_id
+        # views of the camera's pose in MjData (its arrays are allocated once; mj_resetData keeps them)
+        self._cam_xmat = data.cam_xmat[cam_id].reshape(3, 3)
+        self._cam_xpos = data.cam_xpos[cam_id]
         if np.any(model.cam_sensorsize[cam_id] > 0):
             raise ValueError(
                 f"EgoCamera: camera {camera_name!r} is defined by sensorsize/focal; expected a fovy camera "
@@ -330,6 +333,9 @@ class EgoCamera:
             if entry is not None:
                 self._geom_object[g] = index_of[entry[0]]
         self._object_geoms = [np.flatnonzero(self._geom_object == k) for k in range(len(object_ids) + 1)]
+        # the geoms' bounding-sphere radii per object (model constants), C-contiguous for _project_spheres
+        self._object_rbound = [np.ascontiguousarray(model.geom_rbound[g], dtype=np.float64)
+                               for g in self._object_geoms]
         self._prev_rotation: np.ndarray | None = None
         # Camera axes (OpenCV) as rows in the coordinates of the body the camera is mounted on.
         q = model.cam_quat[cam_id]
@@ -361,8 +367,8 @@ class EgoCamera:
     # ------------------------------------------------------------------ geometry
     def pose(self) -> CameraPose:
         """The camera's current pose (OpenCV axes) from ``data`` (valid after mj_forward / mj_step)."""
-        rot = self.data.cam_xmat[self.camera_id].reshape(3, 3) @ MJ_TO_CV
-        return CameraPose(self.data.cam_xpos[self.camera_id].copy(), rot)
+        rot = self._cam_xmat @ MJ_TO_CV
+        return CameraPose(self._cam_xpos.copy(), rot)
 
     def angular_velocity_cam_radps(self) -> np.ndarray:
         """Camera angular velocity (rad/s, (3,)) in OpenCV camera axes."""
@@ -383,13 +389,13 @@ class EgoCamera:
     def _geometric_objects(self, pose: CameraPose) -> tuple[GroundTruthObject, ...]:
         """Ground truth from geometry alone (module docstring, physics-only frames), object-id order."""
         out = []
+        geom_xpos, position, rotation = self.data.geom_xpos, pose.position_m, pose.rotation_world_from_cam
         for k in range(1, len(self._object_ids)):
             geoms = self._object_geoms[k]
             if geoms.size == 0:
                 continue
-            centres = (self.data.geom_xpos[geoms] - pose.position_m) @ pose.rotation_world_from_cam
-            found = project_bounding_spheres(centres, self.model.geom_rbound[geoms], self.intrinsics,
-                                             self._znear_m)
+            centres = (geom_xpos[geoms] - position) @ rotation
+            found = project_bounding_spheres(centres, self._object_rbound[k], self.intrinsics, self._znear_m)
             if found is not None:
                 box, visible = found
                 out.append(self._ground_truth(k, pose, box, visible))
@@ -501,13 +507,14 @@ class EgoCamera:
     def _ground_truth(self, k: int, pose: CameraPose, box: Box, visible_px: int) -> GroundTruthObject:
         root = self.data.xpos[self._root_body[k]]
         u, v, _ = pose.project(self.intrinsics, root)
+        d = root - pose.position_m
         kind = self._kinds[k]
         assert kind is not None
         return GroundTruthObject(
             object_id=int(self._object_ids[k]),
             kind=kind,
             box=box,
-            range_m=float(np.linalg.norm(root - pose.position_m)),
+            range_m=math.sqrt(float(d.dot(d))),  # np.linalg.norm's formula for a vector, without its call cost
             center_px=(u, v),
             visible_px=int(visible_px),
         )

@@ -105,6 +105,8 @@ def _imu_samples(rows: np.ndarray) -> tuple[ImuSample, ...]:
 
 
 _NO_ROWS = np.zeros((1, K.NOMINAL_COLS))  # a stand-in table for inputs a frame does not read
+_NO_IMU_NOISE = np.zeros((0, 12))  # a frame without IMU ticks: no deviates, no readings
+_NO_IMU_OUT = np.zeros((0, 7))
 
 # Airframe drag F = -(½ρ·CdA·|v| + k_lin)·v (QuadrotorParams.drag_force_n), evaluated per physics tick inline with the
 # same operation order.
@@ -118,8 +120,9 @@ class Simulation:
     offsets and looks. The world seed (``scenario.world.seed``, default ``scenario.seed``) fixes terrain, sky and
     structures (``world_seed``). ``render=False``: physics-only frames: no renderer and no GL context is created,
     ``gray`` is an empty (0, 0) array and the ground truth comes from geometry (``sim.camera``). ``imu=False``: no
-    IMU readings are made (``SimStep.imu`` is empty); nothing else changes, since the IMU has its own random stream
-    and nothing in the simulation reads it (for a consumer that does not either, e.g. the loop on oracle boxes).
+    IMU readings are made (``SimStep.imu`` is empty) and MuJoCo's sensor stage is off (the IMU's gyro and
+    accelerometer are the model's only sensors); nothing else changes, since the IMU has its own random stream and
+    nothing in the simulation reads it (for a consumer that does not either, e.g. the loop on oracle boxes).
     ``reset(seed)`` restarts the run on the same compiled world (and the same GL context).
 
     Attributes (units): ``seed``, ``world_seed``; ``intrinsics`` (CameraIntrinsics); ``rotation_cam_from_body``
@@ -154,6 +157,10 @@ class Simulation:
         self._act_ids = np.array(self.world.actuator_ids)
         self._gyro_adr = int(self.model.sensor("imu_gyro").adr[0])
         self._accel_adr = int(self.model.sensor("imu_accel").adr[0])
+        if not self.imu and self.model.nsensor == 2:
+            # the IMU's gyro and accelerometer are the model's only sensors and nothing reads them: MuJoCo skips
+            # them (the accelerometer's post-constraint pass included); the dynamics do not read sensor values
+            self.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
         self._ego_geom = self.world.ego_collision_geom_id
         # views into MjData (its arrays are allocated once; mj_resetData keeps them)
         self._qvel_lin = self.data.qvel[self._vadr:self._vadr + 3]
@@ -162,6 +169,7 @@ class Simulation:
         self._qvel_rot = self.data.qvel[self._vadr + 3:self._vadr + 6]
         self._xmat_ego_flat = self.data.xmat[self._ego]
         self._xfrc_ego = self.data.xfrc_applied[self._ego]
+        self._mocap_pos, self._mocap_quat = self.data.mocap_pos, self.data.mocap_quat
         self._init_kernel()
 
         try:
@@ -219,6 +227,15 @@ class Simulation:
         if self._nominal_of is not self.world.nominal:
             self._nominal_of, self._nominal_rows = self.world.nominal, np.empty((0, K.NOMINAL_COLS))
         self._pending_imu: list[ImuSample] = self._preflight_imu(ego.imu.preflight_s)
+        # the kernel's leading arguments, fixed for the run (arrays it updates in place; looked up once, not on
+        # each of a frame's three calls)
+        d = self.data
+        self._kernel_args = (
+            self._mj_step1, self._mj_step2, self.model._address, d._address, d.qpos, d.qvel, self._xfrc_ego,
+            self._xmat_ego_flat, d.ctrl, d.sensordata, d.geom_xpos, d.geom_xmat, self._k_ints, self._k_floats,
+            self.controller.consts, self.controller.state, self._wind.gust.value, self._wind.torque.value,
+            self._imu.consts, self._imu.state, self._sim_state,
+        )  # fmt: skip
 
     def reset(self, seed: int | None = None) -> None:
         """Start a new run on the same compiled world, renderer and GL context: the next ``step_frame`` returns
@@ -268,14 +285,19 @@ class Simulation:
         self._set_intruders(0.0)
         mujoco.mj_forward(m, d)
 
-    def _set_intruders(self, t_s: float) -> None:
+    def _set_intruders(self, t_s: float) -> tuple[IntruderState, ...]:
+        """Pose the intruders at ``t_s`` and return their true states there (object-id order; each trajectory
+        evaluated once, a pure function of time)."""
         d = self.data
+        states = []
         for k, body in enumerate(self.world.intruders):
             p, v = body.member.trajectory.state(t_s)
             q, self._intruder_yaw[k] = heading_quat_wxyz(v, self._intruder_yaw[k])
-            d.mocap_pos[body.mocap_id] = p
-            d.mocap_quat[body.mocap_id] = q
+            self._mocap_pos[body.mocap_id] = p
+            self._mocap_quat[body.mocap_id] = q
+            states.append(IntruderState(body.member.object_id, body.kind, p, v))
         self.world.parts.apply(d.qpos, d.qvel, t_s)
+        return tuple(states)
 
     def _nominal_reference(self, t_s: float) -> list[float]:
         """The mission path's reference at a control tick, one ``nominal`` row of ``sim._flight_kernels.run_ticks``:
@@ -308,13 +330,12 @@ class Simulation:
         return rows
 
     def _ego_state(self, t_s: float) -> EgoState:
-        d = self.data
         return EgoState(
             t_s=t_s,
-            position_m=d.qpos[self._qadr:self._qadr + 3].copy(),
-            velocity_mps=d.qvel[self._vadr:self._vadr + 3].copy(),
-            quat_wxyz=d.qpos[self._qadr + 3:self._qadr + 7].copy(),
-            body_rates_radps=d.qvel[self._vadr + 3:self._vadr + 6].copy(),
+            position_m=self._qpos_pos.copy(),
+            velocity_mps=self._qvel_lin.copy(),
+            quat_wxyz=self._qpos_quat.copy(),
+            body_rates_radps=self._qvel_rot.copy(),
         )
 
     def mission(self, t_s: float) -> MissionReference:
@@ -436,12 +457,9 @@ class Simulation:
         d = self.data
         while True:
             code = K.run_ticks(
-                self._mj_step1, self._mj_step2, self.model._address, d._address, d.qpos, d.qvel, self._xfrc_ego,
-                self._xmat_ego_flat, d.ctrl, d.sensordata, d.geom_xpos, d.geom_xmat, self._k_ints, self._k_floats,
-                self.controller.consts, self.controller.state, self._wind.gust.value, self._wind.torque.value,
-                self._imu.consts, self._imu.state, self._sim_state, command, nominal, 0, wind_noise, wind_first,
-                imu_noise, imu_out, imu_first, setpoints, setpoint_first, self._cand, self._cand_plane, self._cand_reach, self._tick,
-                self._phase, end_tick, end_phase, self._crash is None,
+                *self._kernel_args, command, nominal, 0, wind_noise, wind_first, imu_noise, imu_out, imu_first,
+                setpoints, setpoint_first, self._cand, self._cand_plane, self._cand_reach, self._tick, self._phase,
+                end_tick, end_phase, self._crash is None,
             )  # fmt: skip
             self._tick, self._phase = divmod(int(code), 3)
             if self._tick == end_tick and self._phase == end_phase:
@@ -493,20 +511,22 @@ class Simulation:
         wind_noise = self._wind.rng.standard_normal((n_wind, per_step)) if n_wind > 0 and per_step else _NO_ROWS
         imu_first = -(-first // div_i)
         n_imu = max(last_tick // div_i - imu_first + 1, 0) if self.imu else 0
-        imu_noise = self._imu.rng.standard_normal((n_imu, 12))
-        imu_out = np.empty((n_imu, 7))
+        if n_imu:
+            imu_noise = self._imu.rng.standard_normal((n_imu, 12))
+            imu_out = np.empty((n_imu, 7))
+        else:  # no IMU tick (or no IMU): nothing drawn, as a draw of 0 deviates leaves the stream where it is
+            imu_noise, imu_out = _NO_IMU_NOISE, _NO_IMU_OUT
         sp_first = -(-first // div_c)
         setpoints = np.empty((max(last_tick // div_c - sp_first + 1, 0), 3))
         args = (cmd, nominal, wind_noise, wind_first, imu_noise, imu_out, imu_first, setpoints, sp_first)
         self._advance(last_tick, K.PHASE_STEP1, *args)  # the ticks before the frame's own
         t_s = last_tick / self.physics_hz
-        self._set_intruders(t_s)  # kinematic intruders at the frame time (module docstring, step 1)
+        intruders = self._set_intruders(t_s)  # kinematic intruders at the frame time (module docstring, step 1)
         self._advance(last_tick, K.PHASE_STEP2, *args)  # loads, mj_step1, control
         ego = self._ego_state(t_s)
         frame = self._camera.capture(k, t_s, render=self.render)
-        intruders = self.intruder_states(t_s)
         self._advance(last_tick + 1, K.PHASE_STEP1, *args)  # mj_step2, IMU
-        imu = _imu_samples(imu_out)
+        imu = _imu_samples(imu_out) if n_imu else ()
         if self._pending_imu:
             imu, self._pending_imu = tuple(self._pending_imu) + imu, []
         self._frame_index = k

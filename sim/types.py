@@ -6,6 +6,7 @@ rotating body vectors into the world frame (MuJoCo's convention).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,7 +18,8 @@ from detector.types import CameraFrame, ImuSample, IntruderKind
 def _vec(name: str, value: object, n: int) -> np.ndarray:
     """A read-only float64 copy of ``value`` with shape (n,), or ValueError naming the field."""
     arr = np.array(value, dtype=float).reshape(-1)
-    if arr.shape != (n,) or not np.all(np.isfinite(arr)):
+    # math.isfinite over the few values: np.isfinite's verdict, without np.all's per-call cost (several µs)
+    if arr.shape != (n,) or not all(map(math.isfinite, arr.tolist())):
         raise ValueError(f"{name}: expected {n} finite numbers, found {value!r}")
     arr.setflags(write=False)
     return arr
@@ -116,7 +118,12 @@ class CommandEnvelope:
             v[:2] *= self.max_horizontal_speed_mps / h
         v[2] = min(max(v[2], -self.max_descent_rate_mps), self.max_climb_rate_mps)
         r = min(max(command.yaw_rate_radps, -self.max_yaw_rate_radps), self.max_yaw_rate_radps)
-        return VelocityCommand(v, r)
+        # what VelocityCommand(v, r) holds, without re-checking: v is a fresh float64 (3,) copy of a checked
+        # command's finite values, scaled down or clipped, and r a finite rate clipped to finite limits
+        v.setflags(write=False)
+        clipped = object.__new__(VelocityCommand)
+        clipped.__dict__.update(velocity_mps=v, yaw_rate_radps=float(r))
+        return clipped
 
 
 @dataclass(frozen=True)
