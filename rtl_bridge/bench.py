@@ -3,6 +3,12 @@ OpenCV MOG2 ``apply()`` on the same frames in the same run, simulated cycles/s, 
 640x480 and 1280x720, and the frame rate those cycles give at the place-and-route Fmax of the 640x480 core
 (read from ``results/synth.json``, written by ``uavtb synth --pnr --json results/synth.json``; absent: not
 reported) and at 170 MHz (the paper's clock, for comparison with its 30 fps).
+
+The ratio to MOG2 is interleaved, because the machine's load changes within a run: after each bridge frame MOG2
+runs once over all the frames, the ratio of that frame's rate to that pass's rate is one sample, and the table
+gives the median sample. Simulated cycles per CPU second (the bridge's thread's CPU time, ``time.thread_time``;
+the harness runs the frame in the calling thread with the GIL released) are reported beside the wall-clock
+cycles/s: they show how much of a slow figure is the machine's load rather than the simulation.
 ``run_benchmarks(quick)`` → {"json": {"rtl": {...}}, "table": markdown}."""
 
 from __future__ import annotations
@@ -54,19 +60,22 @@ def _measure(h: int, w: int, n: int) -> dict:
     t_build = time.perf_counter()
     det.process(frames[0], None)  # builds (or loads) the core; init frame
     t_build = time.perf_counter() - t_build
-    cycles, wall = [], []
+    cycles, wall, cpu, mog2, ratios = [], [], [], [], []
     for g in frames[1:]:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         d = det.process(g, MOTION)
+        cpu.append(time.thread_time() - c0)
         wall.append(time.perf_counter() - t0)
         cycles.append(d.stats.cycles)
+        mog2.append(_time_mog2_apply(frames))  # right after the frame: both see the same load
+        ratios.append(1.0 / wall[-1] / mog2[-1])
     det.close()
-    mog2 = statistics.median(_time_mog2_apply(frames) for _ in range(3))
     cyc = float(np.mean(cycles))
-    fps = 1.0 / float(np.median(wall))
-    return {"cycles_per_frame": cyc, "cycles_per_pixel": cyc / (w * h), "fps": fps,
-            "sim_cycles_per_s": float(np.sum(cycles) / np.sum(wall)), "first_frame_s": t_build, "frames": n,
-            "fps_at_170mhz": PAPER_CLOCK_HZ / cyc, "mog2_fps": mog2, "ratio_to_mog2": fps / mog2}
+    return {"cycles_per_frame": cyc, "cycles_per_pixel": cyc / (w * h), "fps": 1.0 / float(np.median(wall)),
+            "sim_cycles_per_s": float(np.sum(cycles) / np.sum(wall)),
+            "sim_cycles_per_cpu_s": float(np.sum(cycles) / np.sum(cpu)), "first_frame_s": t_build, "frames": n,
+            "fps_at_170mhz": PAPER_CLOCK_HZ / cyc, "mog2_fps": statistics.median(mog2),
+            "ratio_to_mog2": statistics.median(ratios)}
 
 
 def measured_fmax_mhz(path: Path = SYNTH_REPORT, width: int = 640, height: int = 480) -> float | None:
@@ -89,6 +98,7 @@ def run_benchmarks(quick: bool) -> dict:
         "cycles_per_pixel": vga["cycles_per_pixel"],
         "fps_640x480": vga["fps"],
         "sim_cycles_per_s": vga["sim_cycles_per_s"],
+        "sim_cycles_per_cpu_s": vga["sim_cycles_per_cpu_s"],
         "cycles_per_frame_640x480": vga["cycles_per_frame"],
         "cycles_per_frame_1280x720": hd["cycles_per_frame"],
         "cycles_per_pixel_1280x720": hd["cycles_per_pixel"],
@@ -114,9 +124,11 @@ def run_benchmarks(quick: bool) -> dict:
         f"{r['fps_at_170mhz_1280x720']:.0f} |",
         f"| frames/s at the measured Fmax | {at_fmax} | |",
         f"| bridge frames/s (simulation) | {r['fps_640x480']:.1f} | {r['fps_1280x720']:.1f} |",
-        f"| bridge vs OpenCV MOG2 apply() (same frames, same run) | {r['fps_640x480_vs_mog2']:.3f}x "
+        f"| bridge vs OpenCV MOG2 apply() (same frames, interleaved, median) | {r['fps_640x480_vs_mog2']:.3f}x "
         f"(MOG2 {r['mog2_fps_640x480']:.0f} frames/s) | |",
         f"| simulated cycles/s | {r['sim_cycles_per_s'] / 1e6:.2f} M | {hd['sim_cycles_per_s'] / 1e6:.2f} M |",
+        f"| simulated cycles per CPU second (load-independent) | {r['sim_cycles_per_cpu_s'] / 1e6:.2f} M | "
+        f"{hd['sim_cycles_per_cpu_s'] / 1e6:.2f} M |",
     ])
     return {"json": j, "table": table}
 

@@ -141,6 +141,10 @@ public:
             py::gil_scoped_release release;
             const int64_t n_px = static_cast<int64_t>(kW) * kH;
             int64_t idx = 0;
+            // raster position of pixel idx, kept as counters (a division per clock costs more than the
+            // rest of the harness's per-cycle work)
+            int64_t row = 0;
+            int col = 0;
             top_->frm_dx = static_cast<uint32_t>(dx) & 0xFFFFFFu;
             top_->frm_dy = static_cast<uint32_t>(dy) & 0xFFFFFFu;
             top_->frm_bypass = bypass;
@@ -163,7 +167,6 @@ public:
                     top_->pix_data = px[idx];
                     top_->pix_sof = idx == 0;
                     // eol_fault_row_: this row's end-of-line flag is moved one pixel early (a protocol error)
-                    const int64_t row = idx / kW, col = idx % kW;
                     top_->pix_eol = row == eol_fault_row_ ? col == kW - 2 : col == kW - 1;
                 } else {
                     top_->pix_sof = 0;
@@ -179,7 +182,13 @@ public:
                 ctx_->timeInc(1);
                 dump();
                 ++cycles;
-                if (accept) ++idx;
+                if (accept) {
+                    ++idx;
+                    if (++col == kW) {
+                        col = 0;
+                        ++row;
+                    }
+                }
                 if (top_->mem_wr_en) {
                     const uint32_t a = top_->mem_wr_addr;
                     last_wr_bank_ = static_cast<int>((a >> kPixW) & 1u);
