@@ -6,7 +6,9 @@ reported) and at 170 MHz (the paper's clock, for comparison with its 30 fps).
 
 The ratio to MOG2 is interleaved, because the machine's load changes within a run: after each bridge frame MOG2
 runs once over all the frames, the ratio of that frame's rate to that pass's rate is one sample, and the table
-gives the median sample. Simulated cycles per CPU second (the bridge's thread's CPU time, ``time.thread_time``;
+gives the median sample. MOG2 runs with OpenCV's default threads (``fps_640x480_vs_mog2``, as the issue measured
+it) and single-threaded (``fps_640x480_vs_mog2_1thread``, the reference of the detector section,
+detector/bench.py); the bridge's simulation is single-threaded. Simulated cycles per CPU second (the bridge's thread's CPU time, ``time.thread_time``;
 the harness runs the frame in the calling thread with the GIL released) are reported beside the wall-clock
 cycles/s: they show how much of a slow figure is the machine's load rather than the simulation.
 ``run_benchmarks(quick)`` → {"json": {"rtl": {...}}, "table": markdown}."""
@@ -52,6 +54,8 @@ def _frames(h: int, w: int, n: int, seed: int = 0) -> list[np.ndarray]:
 
 
 def _measure(h: int, w: int, n: int) -> dict:
+    import cv2
+
     from detector.bench import _time_mog2_apply
     from rtl_bridge.detector import RtlDetector
 
@@ -60,22 +64,34 @@ def _measure(h: int, w: int, n: int) -> dict:
     t_build = time.perf_counter()
     det.process(frames[0], None)  # builds (or loads) the core; init frame
     t_build = time.perf_counter() - t_build
-    cycles, wall, cpu, mog2, ratios = [], [], [], [], []
+    cycles, wall, cpu = [], [], []
+    mog2: dict[str, list[float]] = {"threads": [], "1thread": []}
+    ratios: dict[str, list[float]] = {"threads": [], "1thread": []}
     for g in frames[1:]:
         t0, c0 = time.perf_counter(), time.thread_time()
         d = det.process(g, MOTION)
         cpu.append(time.thread_time() - c0)
         wall.append(time.perf_counter() - t0)
         cycles.append(d.stats.cycles)
-        mog2.append(_time_mog2_apply(frames))  # right after the frame: both see the same load
-        ratios.append(1.0 / wall[-1] / mog2[-1])
+        # right after the frame, so that both see the same load
+        mog2["threads"].append(_time_mog2_apply(frames))
+        prev_threads = cv2.getNumThreads()
+        cv2.setNumThreads(1)
+        try:
+            mog2["1thread"].append(_time_mog2_apply(frames))
+        finally:
+            cv2.setNumThreads(prev_threads)
+        for key in ratios:
+            ratios[key].append(1.0 / wall[-1] / mog2[key][-1])
     det.close()
     cyc = float(np.mean(cycles))
     return {"cycles_per_frame": cyc, "cycles_per_pixel": cyc / (w * h), "fps": 1.0 / float(np.median(wall)),
             "sim_cycles_per_s": float(np.sum(cycles) / np.sum(wall)),
             "sim_cycles_per_cpu_s": float(np.sum(cycles) / np.sum(cpu)), "first_frame_s": t_build, "frames": n,
-            "fps_at_170mhz": PAPER_CLOCK_HZ / cyc, "mog2_fps": statistics.median(mog2),
-            "ratio_to_mog2": statistics.median(ratios)}
+            "fps_at_170mhz": PAPER_CLOCK_HZ / cyc, "mog2_fps": statistics.median(mog2["threads"]),
+            "ratio_to_mog2": statistics.median(ratios["threads"]), "mog2_threads": cv2.getNumThreads(),
+            "mog2_fps_1thread": statistics.median(mog2["1thread"]),
+            "ratio_to_mog2_1thread": statistics.median(ratios["1thread"])}
 
 
 def measured_fmax_mhz(path: Path = SYNTH_REPORT, width: int = 640, height: int = 480) -> float | None:
@@ -110,6 +126,8 @@ def run_benchmarks(quick: bool) -> dict:
     }}
     fmax = measured_fmax_mhz()
     j["rtl"].update({"fps_640x480_vs_mog2": vga["ratio_to_mog2"], "mog2_fps_640x480": vga["mog2_fps"],
+                     "mog2_threads": vga["mog2_threads"], "fps_640x480_vs_mog2_1thread": vga["ratio_to_mog2_1thread"],
+                     "mog2_fps_640x480_1thread": vga["mog2_fps_1thread"],
                      "fmax_mhz_640x480_pnr": fmax,
                      "fps_at_fmax_640x480": None if fmax is None else fmax * 1e6 / vga["cycles_per_frame"]})
     r = j["rtl"]
@@ -124,8 +142,10 @@ def run_benchmarks(quick: bool) -> dict:
         f"{r['fps_at_170mhz_1280x720']:.0f} |",
         f"| frames/s at the measured Fmax | {at_fmax} | |",
         f"| bridge frames/s (simulation) | {r['fps_640x480']:.1f} | {r['fps_1280x720']:.1f} |",
-        f"| bridge vs OpenCV MOG2 apply() (same frames, interleaved, median) | {r['fps_640x480_vs_mog2']:.3f}x "
-        f"(MOG2 {r['mog2_fps_640x480']:.0f} frames/s) | |",
+        f"| bridge vs OpenCV MOG2 apply(), {r['mog2_threads']} threads (same frames, interleaved, median) | "
+        f"{r['fps_640x480_vs_mog2']:.3f}x (MOG2 {r['mog2_fps_640x480']:.0f} frames/s) | |",
+        f"| bridge vs OpenCV MOG2 apply(), 1 thread (the detector section's reference) | "
+        f"{r['fps_640x480_vs_mog2_1thread']:.3f}x (MOG2 {r['mog2_fps_640x480_1thread']:.0f} frames/s) | |",
         f"| simulated cycles/s | {r['sim_cycles_per_s'] / 1e6:.2f} M | {hd['sim_cycles_per_s'] / 1e6:.2f} M |",
         f"| simulated cycles per CPU second (load-independent) | {r['sim_cycles_per_cpu_s'] / 1e6:.2f} M | "
         f"{hd['sim_cycles_per_cpu_s'] / 1e6:.2f} M |",
