@@ -147,7 +147,7 @@ def run_benchmarks(quick: bool) -> dict:
         f"| bridge vs OpenCV MOG2 apply(), 1 thread (the detector section's reference) | "
         f"{r['fps_640x480_vs_mog2_1thread']:.3f}x (MOG2 {r['mog2_fps_640x480_1thread']:.0f} frames/s) | |",
         f"| simulated cycles/s | {r['sim_cycles_per_s'] / 1e6:.2f} M | {hd['sim_cycles_per_s'] / 1e6:.2f} M |",
-        f"| simulated cycles per CPU second (load-independent) | {r['sim_cycles_per_cpu_s'] / 1e6:.2f} M | "
+        f"| simulated cycles per CPU second of the simulating thread | {r['sim_cycles_per_cpu_s'] / 1e6:.2f} M | "
         f"{hd['sim_cycles_per_cpu_s'] / 1e6:.2f} M |",
     ])
     return {"json": j, "table": table}
