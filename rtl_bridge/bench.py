@@ -11,7 +11,7 @@ it) and single-threaded (``fps_640x480_vs_mog2_1thread``, the reference of the d
 detector/bench.py); the bridge's simulation is single-threaded. Simulated cycles per CPU second (the bridge's thread's CPU time, ``time.thread_time``;
 the harness runs the frame in the calling thread with the GIL released) are reported beside the wall-clock
 cycles/s: they show how much of a slow figure is the machine's load rather than the simulation.
-``run_benchmarks(quick)`` → {"json": {"rtl": {...}}, "table": markdown}."""
+``run_benchmarks(quick)`` → {"json": {"rtl": {...}}, "table": markdown} (``report`` of the two sizes' measurements)."""
 
 from __future__ import annotations
 
@@ -108,8 +108,12 @@ def measured_fmax_mhz(path: Path = SYNTH_REPORT, width: int = 640, height: int =
 
 
 def run_benchmarks(quick: bool) -> dict:
-    vga = _measure(480, 640, 5 if quick else 20)
-    hd = _measure(720, 1280, 2 if quick else 5)
+    return report(_measure(480, 640, 5 if quick else 20), _measure(720, 1280, 2 if quick else 5))
+
+
+def report(vga: dict, hd: dict) -> dict:
+    """{"json": {"rtl": {...}}, "table": markdown} from the ``_measure`` results of the 640x480 (``vga``) and the
+    1280x720 (``hd``) core."""
     j = {"rtl": {
         "cycles_per_pixel": vga["cycles_per_pixel"],
         "fps_640x480": vga["fps"],
