@@ -86,6 +86,7 @@ for _name, _target in {
     "mog2": "detector.baselines:Mog2Detector",
     "homo": "detector.baselines:HomographyGmmDetector",
     "homo-imu": "detector.baselines:make_homo_imu",
+    "sw-warp": "detector.baselines:make_sw_warp",
     "oracle": "detector.baselines:OracleDetector",
     "fixed": "detector.fixed_point:FixedPointGmmDetector",
     "fixed-carry": "detector.fixed_point:make_fixed_carry",

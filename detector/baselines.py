@@ -6,6 +6,7 @@ oracle that reads the ground truth. All use detector/postprocess.py.
 from __future__ import annotations
 
 import enum
+import math
 import time
 
 import cv2
@@ -75,14 +76,19 @@ class HomographyGmmDetector:
     argument (``FrameMotion.homography()`` inverted: previous → current) and no feature tracking; the identity when
     the motion is None (counted in ``fallback_frames``). Beside ``sw-carry``/``sw-subpix`` on the same motions it
     separates the registration from the model's representation: a model resampled bilinearly every frame against
-    one carried by whole cells (docs/detector.md, "Textured ground and structures").
+    one carried by whole cells (docs/detector.md, "Registration against representation").
+
+    ``registration_px`` (None: the test above, BW = |X - B| > T with B after the update): sw-subpix's decision
+    rule on the warped model instead, BW = |X - B| > T + registration_px · (|∂B/∂x| + |∂B/∂y|), with B the warped
+    model's background (Σ w m / Σ w, the fill's X where uncovered) before it learns X and the gradients central
+    differences per pixel. ``sw-warp`` is homo-imu with this rule at ``SW_WARP_REGISTRATION_PX``.
     """
 
     name = "homo"
 
     def __init__(self, params: GmmParams | None = None, *, max_corners: int = 400, min_inliers: int = 12,
                  ransac_threshold_px: float = 2.0, registration: Registration | str = Registration.FEATURES,
-                 **param_kwargs):
+                 registration_px: float | None = None, **param_kwargs):
         if params is not None and param_kwargs:
             raise ValueError(f"HomographyGmmDetector: expected params or keyword parameters, found both "
                              f"({sorted(param_kwargs)})")
@@ -91,8 +97,12 @@ class HomographyGmmDetector:
         except ValueError:
             raise ValueError(f"HomographyGmmDetector: registration: expected one of "
                              f"{[r.value for r in Registration]}, found {registration!r}") from None
+        if registration_px is not None and not (math.isfinite(registration_px) and registration_px >= 0.0):
+            raise ValueError(f"HomographyGmmDetector: registration_px: expected None or a finite value >= 0 "
+                             f"(pixels), found {registration_px!r}")
+        self.registration_px = None if registration_px is None else float(registration_px)
         if self.registration is Registration.MOTION:
-            self.name = "homo-imu"
+            self.name = "homo-imu" if registration_px is None else "sw-warp"
         self.params = params if params is not None else GmmParams.from_kwargs(**param_kwargs)
         self.max_corners, self.min_inliers, self.ransac_threshold_px = max_corners, min_inliers, ransac_threshold_px
         self.reset()
@@ -132,6 +142,15 @@ class HomographyGmmDetector:
         self.fallback_frames += 1
         return np.eye(3)
 
+    def _decide_before_update(self, gray: np.ndarray, w: np.ndarray, m: np.ndarray) -> np.ndarray:
+        """sw-subpix's BW (class docstring, ``registration_px``) of ``gray`` (H, W) against the warped model (w, m)
+        (H, W, K) before its update; (H, W) uint8 0/1."""
+        b = np.einsum("hwk,hwk->hw", w, m) / np.maximum(w.sum(axis=2), np.float32(1e-6))
+        # Sobel of aperture 1 is the central difference x[c+1] - x[c-1]; half of it is the gradient per pixel
+        grad = 0.5 * (np.abs(cv2.Sobel(b, cv2.CV_32F, 1, 0, ksize=1)) + np.abs(cv2.Sobel(b, cv2.CV_32F, 0, 1, ksize=1)))
+        thr = np.float32(self.params.t) + np.float32(self.registration_px) * grad
+        return (np.abs(gray.astype(np.float32) - b) > thr).astype(np.uint8)
+
     def _warp(self, plane: np.ndarray, hmat: np.ndarray, border: float) -> np.ndarray:
         hgt, wid, k = plane.shape
         parts = [plane[..., i:i + 4] for i in range(0, k, 4)]  # warpPerspective takes at most 4 channels
@@ -168,12 +187,16 @@ class HomographyGmmDetector:
         m[uncovered] = gray[uncovered, None].astype(np.float32)
         w[uncovered] = p.w0
         v[uncovered] = p.s0_sq
+        if self.registration_px is not None:
+            bw_before = self._decide_before_update(gray, w, m)
         bw = np.empty(gray.shape, np.uint8)
         step = _kernels.step_integer3 if p.k == 3 else _kernels.step_integer
         # the same GMM update as gmm/sw (n = 0: no further shift), written into the model arrays it replaces
         step(w, m, v, self._w, self._m, self._v, gray, bw, 0, 0, p.alpha_w, p.d * p.d, p.t, p.w0, p.s0_sq,
              p.min_var)
         self._prev = gray
+        if self.registration_px is not None:
+            bw = bw_before
         mask = two_1d_median(bw, p.median_window)
         boxes = find_objects(mask, p.min_area_px)
         return Detections(mask, boxes, DetectorStats(int(np.count_nonzero(mask)), len(boxes),
@@ -184,6 +207,17 @@ def make_homo_imu(**params) -> HomographyGmmDetector:
     """``homo-imu``: ``HomographyGmmDetector`` with ``registration=Registration.MOTION`` (keyword parameters as
     that class's)."""
     return HomographyGmmDetector(registration=Registration.MOTION, **params)
+
+
+#: sw-warp's registration uncertainty (px) in its gradient threshold, measured on the library (docs/detector.md)
+SW_WARP_REGISTRATION_PX = 1.0
+
+
+def make_sw_warp(*, registration_px: float = SW_WARP_REGISTRATION_PX, **params) -> HomographyGmmDetector:
+    """``sw-warp``: homo-imu's model, warped bilinearly every frame along the motion argument's homography, with
+    sw-subpix's decision rule (``HomographyGmmDetector``'s ``registration_px``); keyword parameters as that
+    class's."""
+    return HomographyGmmDetector(registration=Registration.MOTION, registration_px=registration_px, **params)
 
 
 class OracleDetector:

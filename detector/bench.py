@@ -3,8 +3,8 @@
 Frames/s of the full pipelines as a flight runs them, all single-threaded (``cv2.setNumThreads(1)``; the numba
 kernels are serial), on the same frames, at 640×480 and 1280×720:
 
-* the motion-using detectors (``IMU_PIPELINES``: ``sw``, ``sw-carry``, ``sw-subpix`` and ``homo-imu``) with the
-  ego-motion estimator on the sequence's IMU samples: per frame ``EgoMotionEstimator.add_imu_batch`` (that frame's
+* the motion-using detectors (``IMU_PIPELINES``: ``sw``, ``sw-carry``, ``sw-subpix``, ``homo-imu`` and ``sw-warp``)
+  with the ego-motion estimator on the sequence's IMU samples: per frame ``EgoMotionEstimator.add_imu_batch`` (that frame's
   samples), ``motion_at_frame(t_s)`` and ``process(frame, motion)`` with the estimated motion, never the true one
   (compensation + GMM + median filters + object finder);
 * ``homo``: the same GMM compensated by a feature-track homography it computes from the images themselves;
@@ -44,7 +44,7 @@ from detector.types import CameraIntrinsics
 
 SIZES = ((640, 480), (1280, 720))
 # the detectors that take the estimated motion, timed as estimator + detector
-IMU_PIPELINES = ("sw", "sw-carry", "sw-subpix", "homo-imu")
+IMU_PIPELINES = ("sw", "sw-carry", "sw-subpix", "homo-imu", "sw-warp")
 TIMED = (*IMU_PIPELINES, "homo", "mog2")
 SEQUENCES = (("shift", 0.0), ("rotate", 0.3))  # (name, roll °/frame)
 EGOMOTION_SIZE = (640, 480)
@@ -124,14 +124,14 @@ def model_bytes_per_px() -> dict[str, int | None]:
     """Model state per pixel: each GMM detector's ``model_bytes_per_px`` (w, m, s² per Gaussian, float32; sw-carry
     also its two float32 remainders; the double buffer doubles it while a frame is processed; None where a
     detector does not say), gmm's; homo: the same GMM's plus the previous gray frame it tracks from (1 byte);
-    homo-imu: the GMM's alone; mog2:
+    homo-imu and sw-warp: the GMM's alone; mog2:
     OpenCV's gray layout, 5 Gaussians × (weight, mean, variance) float32 plus one byte of mode count (its
     defaults)."""
     from detector.gmm import make_plain_gmm
 
     out = {n: getattr(make_detector(n), "model_bytes_per_px", None) for n in IMU_PIPELINES}
     gmm = make_plain_gmm().model_bytes_per_px
-    return {**out, "gmm": gmm, "homo": gmm + 1, "homo-imu": gmm, "mog2": 5 * 3 * 4 + 1}
+    return {**out, "gmm": gmm, "homo": gmm + 1, "homo-imu": gmm, "sw-warp": gmm, "mog2": 5 * 3 * 4 + 1}
 
 
 def _measure(n_frames: int, rounds: int, roll_deg_per_frame: float,

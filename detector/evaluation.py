@@ -42,7 +42,7 @@ from detector.types import (
 
 ORACLE_NAMES = frozenset({"oracle"})
 # detectors that use the motion argument (the others ignore it: their ego-motion error is not theirs to report)
-MOTION_USING = frozenset({"sw", "sw-carry", "sw-subpix", "homo-imu", "fixed", "rtl"})
+MOTION_USING = frozenset({"sw", "sw-carry", "sw-subpix", "homo-imu", "sw-warp", "fixed", "rtl"})
 
 
 class MotionSource(enum.Enum):

@@ -57,6 +57,28 @@ def test_homo_imu_warps_by_the_motion_argument():
         HomographyGmmDetector(registration="lidar")
 
 
+def test_sw_warp_is_homo_imu_with_the_gradient_rule():
+    """``sw-warp``: homo-imu's warped model with sw-subpix's decision rule. Without ``registration_px`` it is
+    homo-imu, mask for mask; with it, on the rotating camera (true motions) it keeps homo-imu's recall and has
+    well under its false-positive pixels (the test fails if the rule is not applied: 237 pixels against 92 when
+    written)."""
+    from detector.baselines import SW_WARP_REGISTRATION_PX
+
+    det = make_detector("sw-warp")
+    assert det.name == "sw-warp" and det.registration is Registration.MOTION
+    assert det.registration_px == SW_WARP_REGISTRATION_PX
+    frames = synthetic_sequence(SyntheticConfig(n_frames=40, seed=4, roll_deg_per_frame=0.3))
+    plain, imu = make_detector("sw-warp", registration_px=None), make_detector("homo-imu")
+    for f in frames[:8]:
+        assert np.array_equal(plain.process(f, f.true_motion).mask, imu.process(f, f.true_motion).mask)
+    ev = evaluate_sequences([sequence_from_frames("rot", frames, [f.true_motion for f in frames])],
+                            ["homo-imu", "sw-warp"], warmup_frames=10)
+    warp, ref = ev.pooled("sw-warp").pixels, ev.pooled("homo-imu").pixels
+    assert warp.tp >= 0.99 * ref.tp and warp.fp < 0.6 * ref.fp, (warp, ref)
+    with pytest.raises(ValueError, match="registration_px: expected None or a finite value >= 0"):
+        make_detector("sw-warp", registration_px=-1.0)
+
+
 def test_mog2_detects_on_static_camera_and_validates_input():
     frames = synthetic_sequence(SyntheticConfig(n_frames=40, amp_x_px=0, amp_y_px=0, drift_x_px=0, drift_y_px=0,
                                                 seed=9))
