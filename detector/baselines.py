@@ -1,6 +1,7 @@
 """Reference detectors beside the paper's: OpenCV MOG2 (no compensation), HOMO (image-based compensation of the same
-GMM by a feature-track homography; ``homo-imu``: the same model warp driven by the motion argument instead) and an
-oracle that reads the ground truth. All use detector/postprocess.py.
+GMM by a feature-track homography; ``homo-imu``: the same model warp driven by the motion argument instead;
+``sw-warp``: homo-imu with sw-subpix's decision rule) and an oracle that reads the ground truth. All use
+detector/postprocess.py.
 """
 
 from __future__ import annotations
