@@ -33,6 +33,7 @@ def test_homography_recovers_translation_and_homo_beats_mog2_on_moving_camera():
     assert f["homo"] > 0.6 and f["homo"] > 2 * f["mog2"] and f["homo"] > 3 * f["gmm"], f
 
 
+@pytest.mark.slow
 def test_homo_imu_warps_by_the_motion_argument():
     """``homo-imu`` takes each frame's homography from the motion (inverted: previous → current), tracks no
     features, falls back to the identity without a motion, and on the rotating camera with the true motions scores
