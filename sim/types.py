@@ -15,6 +15,15 @@ from detector.geometry import matrix_from_quat_wxyz
 from detector.types import CameraFrame, ImuSample, IntruderKind
 
 
+def copy_with(obj, **fields):
+    """A shallow copy of the (frozen, non-slotted) dataclass instance ``obj`` with ``fields`` replaced, without
+    calling its ``__init__``: for values that passed its validation already."""
+    new = object.__new__(type(obj))
+    new.__dict__.update(obj.__dict__)
+    new.__dict__.update(fields)
+    return new
+
+
 def _vec(name: str, value: object, n: int) -> np.ndarray:
     """A read-only float64 copy of ``value`` with shape (n,), or ValueError naming the field."""
     arr = np.array(value, dtype=float).reshape(-1)
@@ -121,9 +130,7 @@ class CommandEnvelope:
         # what VelocityCommand(v, r) holds, without re-checking: v is a fresh float64 (3,) copy of a checked
         # command's finite values, scaled down or clipped, and r a finite rate clipped to finite limits
         v.setflags(write=False)
-        clipped = object.__new__(VelocityCommand)
-        clipped.__dict__.update(velocity_mps=v, yaw_rate_radps=float(r))
-        return clipped
+        return copy_with(command, velocity_mps=v, yaw_rate_radps=float(r))
 
 
 @dataclass(frozen=True)

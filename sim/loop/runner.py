@@ -46,8 +46,8 @@ from sim._flight_kernels import qmul
 from sim.loop.daa import DaaConfig, DaaMonitor, RunInfo, RunMetrics
 from sim.loop.policies import make_policy, policy_params
 from sim.loop.tracker import Tracker, TrackerConfig
-from sim.loop.types import Alert, EgoEstimate, LoopFrame, Policy, PolicyObservation, _copy_with
-from sim.types import VelocityCommand
+from sim.loop.types import Alert, EgoEstimate, LoopFrame, Policy, PolicyObservation
+from sim.types import VelocityCommand, copy_with
 
 FrameCallback = Callable[[LoopFrame], None]
 
@@ -239,7 +239,7 @@ class LoopRunner:
             raise TypeError(f"LoopRunner.step: decision: expected VelocityCommand or None, found "
                             f"{type(decision).__name__}")
         # the pending frame with its decision: a copy with two fields set (its other fields are already checked)
-        frame = _copy_with(self._pending, decision=decision, alert=alert)
+        frame = copy_with(self._pending, decision=decision, alert=alert)
         self._complete(frame)
         if frame.step.frame.index >= self.sim.n_frames - 1 or frame.step.crash is not None:
             self._done = True

@@ -25,6 +25,7 @@ from sim.types import (
     SimStep,
     VelocityCommand,
     _vec,
+    copy_with,
 )
 
 
@@ -184,21 +185,12 @@ class LoopFrame:
         objects, states), small enough to keep for every frame of a run."""
         # shallow copies with the heavy fields swapped: dataclasses.replace would re-run every __init__ and
         # __post_init__ (validation of values that are already valid), the larger part of this call's cost
-        light = _copy_with(self.step.frame, gray=_NO_GRAY, rgb=None, instance_ids=None)
-        det = _copy_with(self.detections, mask=_NO_MASK)
-        return _copy_with(self, step=_copy_with(self.step, frame=light, imu=()), detections=det)
+        light = copy_with(self.step.frame, gray=_NO_GRAY, rgb=None, instance_ids=None)
+        det = copy_with(self.detections, mask=_NO_MASK)
+        return copy_with(self, step=copy_with(self.step, frame=light, imu=()), detections=det)
 
 
 _NO_GRAY = np.empty((0, 0), np.uint8)
 _NO_GRAY.flags.writeable = False
 _NO_MASK = np.zeros((0, 0), bool)
 _NO_MASK.flags.writeable = False
-
-
-def _copy_with(obj, **fields):
-    """A shallow copy of the (frozen, non-slotted) dataclass instance ``obj`` with ``fields`` replaced, without
-    calling its ``__init__``: for values that passed its validation already."""
-    new = object.__new__(type(obj))
-    new.__dict__.update(obj.__dict__)
-    new.__dict__.update(fields)
-    return new
