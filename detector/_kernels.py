@@ -679,3 +679,168 @@ def step_subpix3(w, m, v, w2, m2, v2, off_x, off_y, off_x2, off_y2, frame, backg
         if r >= 1:
             _subpix_decide_row(frame, background, off_x2, off_y2, bw, r - 1, t, t_grad_px)
     _subpix_decide_row(frame, background, off_x2, off_y2, bw, h - 1, t, t_grad_px)
+
+
+# ------------------------------------------------------------------------ bilinear model warp (homo, homo-imu, sw-warp)
+# The GMM of homo/homo-imu/sw-warp is resampled every frame: each new cell is the bilinear interpolation of the
+# previous model's four cells around the point the homography maps it to, plane by plane (w, m and s² of every
+# Gaussian), then the GMM update. One fused pass reads the previous model once and writes the new one once, where
+# warping the 3 × K planes with OpenCV and updating them afterwards streamed the model through memory four times
+# and dominated these detectors' cost (docs/detector.md, "Benchmark").
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _warp_row(hm, h, wd, r, src, fx, fy):
+    """The bilinear taps of output row ``r``: the background now at (c, r) was at q = H·(c, r, 1) in the previous
+    frame (``hm`` (3, 3) float64, previous pixel ← current pixel). ``src`` (W,) int32 gets the flat index sr * W +
+    sc of the top-left tap (-1: q outside the pixel centres [0, W-1] × [0, H-1], or behind the camera: uncovered),
+    (fx, fy) (W,) float32 the weights of the right and lower taps in [0, 1] (sc <= W - 2, sr <= H - 2, so all four
+    taps lie in the frame; a q on the last column or row has weight 1 there). Frames of at least 2 × 2 px.
+
+    float32 arithmetic (q to about 1e-4 px at 1280 px: far below the registration's own error), so the loop
+    vectorises eight wide; its division was a tenth of the detector's time in float64."""
+    f32 = np.float32
+    x0 = f32(hm[0, 1] * r + hm[0, 2])  # q = (x0 + h00 c, y0 + h10 c) / (z0 + h20 c)
+    y0 = f32(hm[1, 1] * r + hm[1, 2])
+    z0 = f32(hm[2, 1] * r + hm[2, 2])
+    h00, h10, h20 = f32(hm[0, 0]), f32(hm[1, 0]), f32(hm[2, 0])
+    xmax, ymax, zero, one = f32(wd - 1), f32(h - 1), f32(0.0), f32(1.0)
+    cmax, rmax, wd32 = np.int32(wd - 2), np.int32(h - 2), np.int32(wd)
+    for c in range(wd):
+        cf = f32(c)
+        z = z0 + h20 * cf
+        iz = one / z
+        x = (x0 + h00 * cf) * iz
+        y = (y0 + h10 * cf) * iz
+        # NaN and ±inf (z = 0) fail these comparisons too: uncovered
+        inside = (z > zero) & (x >= zero) & (x <= xmax) & (y >= zero) & (y <= ymax)
+        x = x if inside else zero
+        y = y if inside else zero
+        sc = min(np.int32(x), cmax)
+        sr = min(np.int32(y), rmax)
+        fx[c] = x - f32(sc)
+        fy[c] = y - f32(sr)
+        src[c] = sr * wd32 + sc if inside else np.int32(-1)
+
+
+@njit(cache=True, nogil=True)
+def _warp_decide_row(frame, background, bw, r, t, t_grad_px):
+    """sw-warp's BW of row ``r`` against the warped model's background ``background`` (H, W) float32 before the
+    update (rows r - 1 .. r + 1 final): |X - B| > t + t_grad_px · (|∂B/∂x| + |∂B/∂y|), the derivatives half the
+    central differences (a reflected border: 0 across the frame's edge). Writes ``bw[r]`` (uint8 0/1)."""
+    h, wd = frame.shape
+    t32, g32, half = np.float32(t), np.float32(t_grad_px), np.float32(0.5)
+    mid = background[r]
+    up, down = mid, mid  # the first and last rows: reflect-101, B[-1] = B[1], so the difference is 0
+    if 1 <= r < h - 1:
+        up, down = background[r - 1], background[r + 1]
+    xr, bwr = frame[r], bw[r]
+    for c in range(1, wd - 1):
+        grad = half * (abs(mid[c + 1] - mid[c - 1]) + abs(down[c] - up[c]))
+        bwr[c] = abs(np.float32(xr[c]) - mid[c]) > t32 + g32 * grad
+    for c in (0, wd - 1):
+        grad = half * abs(down[c] - up[c])
+        bwr[c] = abs(np.float32(xr[c]) - mid[c]) > t32 + g32 * grad
+
+
+@njit(cache=True, nogil=True)
+def step_warp(w, m, v, w2, m2, v2, frame, background, bw, hm, alpha_w, d2, t, w0, s0_sq, min_var, t_grad_px,
+              decide_before):
+    """homo/homo-imu/sw-warp, any K: the model (w, m, v) (H, W, K) float32 warped bilinearly along ``hm`` (3, 3)
+    (previous pixel ← current pixel; ``_warp_row``), an uncovered cell filled with (w0, X, s0²) (X: the current
+    pixel), then the GMM update (eqs. 1–7) into (w2, m2, v2). ``background`` (H, W) float32 gets the warped
+    model's B = Σ w m / Σ w before the update (X where uncovered). BW into ``bw`` (H, W) uint8: with
+    ``decide_before`` sw-warp's rule (``_warp_decide_row``, one row behind the update), else |X - B| > t with B
+    after the update (eq. 9). Frames of at least 2 × 2 px."""
+    h, wd, k_n = w.shape
+    src, fx, fy = np.empty(wd, np.int32), np.empty(wd, np.float32), np.empty(wd, np.float32)
+    wf, mf, vf = w.reshape(-1, k_n), m.reshape(-1, k_n), v.reshape(-1, k_n)
+    for r in range(h):
+        _warp_row(hm, h, wd, r, src, fx, fy)
+        for c in range(wd):
+            x = np.float64(frame[r, c])
+            s = src[c]
+            if s >= 0:
+                ax, ay = fx[c], fy[c]
+                a00, a01, a10, a11 = (1.0 - ax) * (1.0 - ay), ax * (1.0 - ay), (1.0 - ax) * ay, ax * ay
+                s01, s10, s11 = s + 1, s + wd, s + wd + 1
+                wsum = 0.0
+                acc = 0.0
+                for k in range(k_n):
+                    wk = a00 * wf[s, k] + a01 * wf[s01, k] + a10 * wf[s10, k] + a11 * wf[s11, k]
+                    mk = a00 * mf[s, k] + a01 * mf[s01, k] + a10 * mf[s10, k] + a11 * mf[s11, k]
+                    w2[r, c, k] = wk
+                    m2[r, c, k] = mk
+                    v2[r, c, k] = a00 * vf[s, k] + a01 * vf[s01, k] + a10 * vf[s10, k] + a11 * vf[s11, k]
+                    wsum += np.float64(w2[r, c, k])
+                    acc += np.float64(w2[r, c, k]) * np.float64(m2[r, c, k])
+                background[r, c] = acc / max(wsum, 1e-6)
+            else:
+                for k in range(k_n):
+                    w2[r, c, k] = w0
+                    m2[r, c, k] = x
+                    v2[r, c, k] = s0_sq
+                background[r, c] = x
+            b = _gmm_update_pixel(w2, m2, v2, r, c, x, k_n, alpha_w, d2, w0, s0_sq, min_var)
+            if not decide_before:
+                bw[r, c] = 1 if abs(x - b) > t else 0
+        if decide_before and r >= 1:
+            _warp_decide_row(frame, background, bw, r - 1, t, t_grad_px)
+    if decide_before:
+        _warp_decide_row(frame, background, bw, h - 1, t, t_grad_px)
+
+
+@njit(cache=True, nogil=True, fastmath={"contract"})
+def _warp_gather3_row(wf, mf, vf, wd, src, fx, fy, rows):
+    """The bilinear values of one output row, K = 3: ``rows`` (9, W) float32 gets w, m and s² of the three
+    Gaussians at the taps of ``_warp_row`` (src, fx, fy), from the previous model flattened to (H·W, 3) (garbage
+    where src < 0: the caller fills those). float32 with fused multiply-adds (the model's precision); a pass of
+    its own, ahead of the update, so the loads are not stalled behind the update's branches."""
+    one = np.float32(1.0)
+    wdu = np.uint32(wd)
+    for c in range(wd):
+        s = src[c]
+        s00 = np.uint32(s if s >= 0 else 0)  # unsigned: no negative-index handling in the gathers
+        s01, s10 = s00 + np.uint32(1), s00 + wdu
+        s11 = s10 + np.uint32(1)
+        ax, ay = np.float32(fx[c]), np.float32(fy[c])
+        a00, a01, a10, a11 = (one - ax) * (one - ay), ax * (one - ay), (one - ax) * ay, ax * ay
+        for k in range(3):
+            rows[k, c] = a00 * wf[s00, k] + a01 * wf[s01, k] + a10 * wf[s10, k] + a11 * wf[s11, k]
+            rows[3 + k, c] = a00 * mf[s00, k] + a01 * mf[s01, k] + a10 * mf[s10, k] + a11 * mf[s11, k]
+            rows[6 + k, c] = a00 * vf[s00, k] + a01 * vf[s01, k] + a10 * vf[s10, k] + a11 * vf[s11, k]
+
+
+@njit(cache=True, nogil=True)
+def step_warp3(w, m, v, w2, m2, v2, frame, background, bw, hm, alpha_w, d2, t, w0, s0_sq, min_var, t_grad_px,
+               decide_before):
+    """``step_warp`` for K = 3 (same arguments and semantics; the bilinear in float32 with fused multiply-adds,
+    ``_warp_gather3_row``, so the values can differ from ``step_warp``'s in the last bit)."""
+    h, wd, _ = w.shape
+    src, fx, fy = np.empty(wd, np.int32), np.empty(wd, np.float32), np.empty(wd, np.float32)
+    rows = np.empty((9, wd), np.float32)
+    wf, mf, vf = w.reshape(-1, 3), m.reshape(-1, 3), v.reshape(-1, 3)
+    for r in range(h):
+        _warp_row(hm, h, wd, r, src, fx, fy)
+        _warp_gather3_row(wf, mf, vf, wd, src, fx, fy, rows)
+        for c in range(wd):
+            x = np.float64(frame[r, c])
+            if src[c] >= 0:
+                wa, wb, wc = np.float64(rows[0, c]), np.float64(rows[1, c]), np.float64(rows[2, c])
+                ma, mb, mc = np.float64(rows[3, c]), np.float64(rows[4, c]), np.float64(rows[5, c])
+                va, vb, vc = np.float64(rows[6, c]), np.float64(rows[7, c]), np.float64(rows[8, c])
+                background[r, c] = (wa * ma + wb * mb + wc * mc) / max(wa + wb + wc, 1e-6)
+            else:
+                wa = wb = wc = w0
+                ma = mb = mc = x
+                va = vb = vc = s0_sq
+                background[r, c] = x
+            wa, wb, wc, ma, mb, mc, va, vb, vc, b = _update3(x, wa, wb, wc, ma, mb, mc, va, vb, vc,
+                                                             alpha_w, d2, w0, s0_sq, min_var)
+            _store3(w2, m2, v2, r, c, wa, wb, wc, ma, mb, mc, va, vb, vc)
+            if not decide_before:
+                bw[r, c] = 1 if abs(x - b) > t else 0
+        if decide_before and r >= 1:
+            _warp_decide_row(frame, background, bw, r - 1, t, t_grad_px)
+    if decide_before:
+        _warp_decide_row(frame, background, bw, h - 1, t, t_grad_px)

@@ -132,33 +132,18 @@ class HomographyGmmDetector:
             return np.eye(3)
         return h
 
-    def _motion_homography(self, motion: FrameMotion | None) -> np.ndarray:
-        """previous → current from ``motion`` (``homo-imu``); the identity, counted as a fallback, for no motion or
-        a singular homography."""
+    def _motion_homographies(self, motion: FrameMotion | None) -> tuple[np.ndarray, np.ndarray]:
+        """(previous → current, current → previous) from ``motion`` (``homo-imu``, ``sw-warp``): the inverse of its
+        homography, and the homography itself; the identity, counted as a fallback, for no motion or a singular
+        homography."""
         if motion is not None:
+            back = np.asarray(motion.homography(), dtype=np.float64)
             try:
-                return np.linalg.inv(motion.homography())
+                return np.linalg.inv(back), back
             except np.linalg.LinAlgError:
                 pass
         self.fallback_frames += 1
-        return np.eye(3)
-
-    def _decide_before_update(self, gray: np.ndarray, w: np.ndarray, m: np.ndarray) -> np.ndarray:
-        """sw-subpix's BW (class docstring, ``registration_px``) of ``gray`` (H, W) against the warped model (w, m)
-        (H, W, K) before its update; (H, W) uint8 0/1."""
-        b = np.einsum("hwk,hwk->hw", w, m) / np.maximum(w.sum(axis=2), np.float32(1e-6))
-        # Sobel of aperture 1 is the central difference x[c+1] - x[c-1]; half of it is the gradient per pixel
-        grad = 0.5 * (np.abs(cv2.Sobel(b, cv2.CV_32F, 1, 0, ksize=1)) + np.abs(cv2.Sobel(b, cv2.CV_32F, 0, 1, ksize=1)))
-        thr = np.float32(self.params.t) + np.float32(self.registration_px) * grad
-        return (np.abs(gray.astype(np.float32) - b) > thr).astype(np.uint8)
-
-    def _warp(self, plane: np.ndarray, hmat: np.ndarray, border: float) -> np.ndarray:
-        hgt, wid, k = plane.shape
-        parts = [plane[..., i:i + 4] for i in range(0, k, 4)]  # warpPerspective takes at most 4 channels
-        out = [cv2.warpPerspective(np.ascontiguousarray(p), hmat, (wid, hgt), flags=cv2.INTER_LINEAR,
-                                   borderMode=cv2.BORDER_CONSTANT, borderValue=(border,) * 4) for p in parts]
-        out = [o[..., None] if o.ndim == 2 else o for o in out]
-        return np.ascontiguousarray(np.concatenate(out, axis=2), dtype=np.float32)
+        return np.eye(3), np.eye(3)
 
     def process(self, frame: CameraFrame | np.ndarray, motion: FrameMotion | None) -> Detections:
         t0 = time.perf_counter()
@@ -168,37 +153,39 @@ class HomographyGmmDetector:
         p = self.params
         if self._w is None:
             h, w = gray.shape
+            if h < 2 or w < 2:
+                raise ValueError(f"{self.name}: frame {frame.index}: expected at least 2 x 2 px (the bilinear "
+                                 f"warp), found {w} x {h}")
             self._shape = (h, w)
-            self._w, self._m, self._v = (np.empty((h, w, p.k), np.float32) for _ in range(3))
+            self._w, self._m, self._v, self._w2, self._m2, self._v2 = (np.empty((h, w, p.k), np.float32)
+                                                                       for _ in range(6))
+            self._background = np.empty((h, w), np.float32)
+            self._bw = np.empty((h, w), np.uint8)
             _kernels.gmm_init(self._w, self._m, self._v, gray, p.s0_sq)
             self._prev = gray
             return Detections(np.zeros(gray.shape, bool), (), DetectorStats(0, 0, time.perf_counter() - t0))
         if self.registration is Registration.FEATURES:
             hmat = self._homography(self._prev, gray)
+            try:
+                back = np.linalg.inv(hmat)
+            except np.linalg.LinAlgError:  # a degenerate RANSAC fit: no registration this frame
+                self.fallback_frames += 1
+                hmat = back = np.eye(3)
         else:
-            hmat = self._motion_homography(motion)
+            hmat, back = self._motion_homographies(motion)
         self.last_homography = hmat
-        w = self._warp(self._w, hmat, p.w0)
-        v = self._warp(self._v, hmat, p.s0_sq)
-        m = self._warp(self._m, hmat, 0.0)
-        # the band the warp has (partly) no source for gets the fill; its m is the current pixel
-        cover = cv2.warpPerspective(np.ones(gray.shape, np.float32), hmat, (gray.shape[1], gray.shape[0]),
-                                    flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0.0)
-        uncovered = cover < 0.999
-        m[uncovered] = gray[uncovered, None].astype(np.float32)
-        w[uncovered] = p.w0
-        v[uncovered] = p.s0_sq
-        if self.registration_px is not None:
-            bw_before = self._decide_before_update(gray, w, m)
-        bw = np.empty(gray.shape, np.uint8)
-        step = _kernels.step_integer3 if p.k == 3 else _kernels.step_integer
-        # the same GMM update as gmm/sw (n = 0: no further shift), written into the model arrays it replaces
-        step(w, m, v, self._w, self._m, self._v, gray, bw, 0, 0, p.alpha_w, p.d * p.d, p.t, p.w0, p.s0_sq,
-             p.min_var)
+        step = _kernels.step_warp3 if p.k == 3 else _kernels.step_warp
+        decide_before = self.registration_px is not None
+        # the warp, the fill of the uncovered band and the GMM update in one pass (detector/_kernels.py)
+        step(self._w, self._m, self._v, self._w2, self._m2, self._v2, gray, self._background, self._bw, back,
+             p.alpha_w, p.d * p.d, p.t, p.w0, p.s0_sq, p.min_var,
+             self.registration_px if decide_before else 0.0, decide_before)
+        self._w, self._w2 = self._w2, self._w
+        self._m, self._m2 = self._m2, self._m
+        self._v, self._v2 = self._v2, self._v
         self._prev = gray
-        if self.registration_px is not None:
-            bw = bw_before
-        mask = two_1d_median(bw, p.median_window)
+        mask = (_kernels.two_1d_median_u8(self._bw, p.median_window) if p.median_window > 1
+                else self._bw.astype(bool))
         boxes = find_objects(mask, p.min_area_px)
         return Detections(mask, boxes, DetectorStats(int(np.count_nonzero(mask)), len(boxes),
                                                      time.perf_counter() - t0))
