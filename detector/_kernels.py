@@ -746,15 +746,17 @@ def _warp_decide_row(frame, background, bw, r, t, t_grad_px):
 @njit(cache=True, nogil=True)
 def step_warp(w, m, v, w2, m2, v2, frame, background, bw, hm, alpha_w, d2, t, w0, s0_sq, min_var, t_grad_px,
               decide_before):
-    """homo/homo-imu/sw-warp, any K: the model (w, m, v) (H, W, K) float32 warped bilinearly along ``hm`` (3, 3)
-    (previous pixel ← current pixel; ``_warp_row``), an uncovered cell filled with (w0, X, s0²) (X: the current
-    pixel), then the GMM update (eqs. 1–7) into (w2, m2, v2). ``background`` (H, W) float32 gets the warped
-    model's B = Σ w m / Σ w before the update (X where uncovered). BW into ``bw`` (H, W) uint8: with
-    ``decide_before`` sw-warp's rule (``_warp_decide_row``, one row behind the update), else |X - B| > t with B
-    after the update (eq. 9). Frames of at least 2 × 2 px."""
-    h, wd, k_n = w.shape
+    """homo/homo-imu/sw-warp, any K: the model (w, m, v), each (K, H, W) float32 (one plane per Gaussian), warped
+    bilinearly along ``hm`` (3, 3) (previous pixel ← current pixel; ``_warp_row``), an uncovered cell filled with
+    (w0, X, s0²) (X: the current pixel), then the GMM update (eqs. 1–7) into (w2, m2, v2). ``background`` (H, W)
+    float32 gets the warped model's B = Σ w m before the update (X where uncovered). BW into ``bw`` (H, W) uint8:
+    with ``decide_before`` sw-warp's rule (``_warp_decide_row``, one row behind the update), else |X - B| > t with
+    B after the update (eq. 9). Frames of at least 2 × 2 px."""
+    k_n, h, wd = w.shape
     src, fx, fy = np.empty(wd, np.int32), np.empty(wd, np.float32), np.empty(wd, np.float32)
-    wf, mf, vf = w.reshape(-1, k_n), m.reshape(-1, k_n), v.reshape(-1, k_n)
+    wf, mf, vf = w.reshape(k_n, -1), m.reshape(k_n, -1), v.reshape(k_n, -1)
+    # the per-pixel update indexes (H, W, K): views of the planes
+    w2p, m2p, v2p = np.transpose(w2, (1, 2, 0)), np.transpose(m2, (1, 2, 0)), np.transpose(v2, (1, 2, 0))
     for r in range(h):
         _warp_row(hm, h, wd, r, src, fx, fy)
         for c in range(wd):
@@ -764,24 +766,22 @@ def step_warp(w, m, v, w2, m2, v2, frame, background, bw, hm, alpha_w, d2, t, w0
                 ax, ay = fx[c], fy[c]
                 a00, a01, a10, a11 = (1.0 - ax) * (1.0 - ay), ax * (1.0 - ay), (1.0 - ax) * ay, ax * ay
                 s01, s10, s11 = s + 1, s + wd, s + wd + 1
-                wsum = 0.0
                 acc = 0.0
                 for k in range(k_n):
-                    wk = a00 * wf[s, k] + a01 * wf[s01, k] + a10 * wf[s10, k] + a11 * wf[s11, k]
-                    mk = a00 * mf[s, k] + a01 * mf[s01, k] + a10 * mf[s10, k] + a11 * mf[s11, k]
-                    w2[r, c, k] = wk
-                    m2[r, c, k] = mk
-                    v2[r, c, k] = a00 * vf[s, k] + a01 * vf[s01, k] + a10 * vf[s10, k] + a11 * vf[s11, k]
-                    wsum += np.float64(w2[r, c, k])
-                    acc += np.float64(w2[r, c, k]) * np.float64(m2[r, c, k])
-                background[r, c] = acc / max(wsum, 1e-6)
+                    wk = a00 * wf[k, s] + a01 * wf[k, s01] + a10 * wf[k, s10] + a11 * wf[k, s11]
+                    mk = a00 * mf[k, s] + a01 * mf[k, s01] + a10 * mf[k, s10] + a11 * mf[k, s11]
+                    w2p[r, c, k] = wk
+                    m2p[r, c, k] = mk
+                    v2p[r, c, k] = a00 * vf[k, s] + a01 * vf[k, s01] + a10 * vf[k, s10] + a11 * vf[k, s11]
+                    acc += np.float64(w2p[r, c, k]) * np.float64(m2p[r, c, k])
+                background[r, c] = acc  # Σ w m: the bilinear of weights that sum to 1 sums to 1
             else:
                 for k in range(k_n):
-                    w2[r, c, k] = w0
-                    m2[r, c, k] = x
-                    v2[r, c, k] = s0_sq
+                    w2p[r, c, k] = w0
+                    m2p[r, c, k] = x
+                    v2p[r, c, k] = s0_sq
                 background[r, c] = x
-            b = _gmm_update_pixel(w2, m2, v2, r, c, x, k_n, alpha_w, d2, w0, s0_sq, min_var)
+            b = _gmm_update_pixel(w2p, m2p, v2p, r, c, x, k_n, alpha_w, d2, w0, s0_sq, min_var)
             if not decide_before:
                 bw[r, c] = 1 if abs(x - b) > t else 0
         if decide_before and r >= 1:
@@ -791,56 +791,141 @@ def step_warp(w, m, v, w2, m2, v2, frame, background, bw, hm, alpha_w, d2, t, w0
 
 
 @njit(cache=True, nogil=True, fastmath={"contract"})
-def _warp_gather3_row(wf, mf, vf, wd, src, fx, fy, rows):
-    """The bilinear values of one output row, K = 3: ``rows`` (9, W) float32 gets w, m and s² of the three
-    Gaussians at the taps of ``_warp_row`` (src, fx, fy), from the previous model flattened to (H·W, 3) (garbage
-    where src < 0: the caller fills those). float32 with fused multiply-adds (the model's precision); a pass of
-    its own, ahead of the update, so the loads are not stalled behind the update's branches."""
-    one = np.float32(1.0)
+def _warp_gather3_row(wf, mf, vf, xrow, wd, src, fx, fy, w0, s0_sq, rows, b_before):
+    """The warped model of one output row, K = 3: ``rows`` (9, W) float32 gets w, m and s² of the three
+    Gaussians (rows 0-2, 3-5, 6-8), bilinear at the taps of ``_warp_row`` (src, fx, fy) from the previous model's
+    planes flattened to (3, H·W), or the fill (w0, X, s0²) where uncovered (X: ``xrow``, the current pixels);
+    ``b_before`` (W,) float32 the background Σ w m of the warped cell (the weights of a covered one sum to 1 as
+    its taps' do), X where uncovered. float32 with fused multiply-adds (the model's precision)."""
+    one, w0f, s0f = np.float32(1.0), np.float32(w0), np.float32(s0_sq)
     wdu = np.uint32(wd)
     for c in range(wd):
         s = src[c]
-        s00 = np.uint32(s if s >= 0 else 0)  # unsigned: no negative-index handling in the gathers
+        covered = s >= 0
+        s00 = np.uint32(s if covered else 0)  # unsigned: no negative-index handling in the gathers
         s01, s10 = s00 + np.uint32(1), s00 + wdu
         s11 = s10 + np.uint32(1)
         ax, ay = np.float32(fx[c]), np.float32(fy[c])
         a00, a01, a10, a11 = (one - ax) * (one - ay), ax * (one - ay), (one - ax) * ay, ax * ay
+        x = np.float32(xrow[c])
+        b = np.float32(0.0)
         for k in range(3):
-            rows[k, c] = a00 * wf[s00, k] + a01 * wf[s01, k] + a10 * wf[s10, k] + a11 * wf[s11, k]
-            rows[3 + k, c] = a00 * mf[s00, k] + a01 * mf[s01, k] + a10 * mf[s10, k] + a11 * mf[s11, k]
-            rows[6 + k, c] = a00 * vf[s00, k] + a01 * vf[s01, k] + a10 * vf[s10, k] + a11 * vf[s11, k]
+            wk = a00 * wf[k, s00] + a01 * wf[k, s01] + a10 * wf[k, s10] + a11 * wf[k, s11]
+            mk = a00 * mf[k, s00] + a01 * mf[k, s01] + a10 * mf[k, s10] + a11 * mf[k, s11]
+            vk = a00 * vf[k, s00] + a01 * vf[k, s01] + a10 * vf[k, s10] + a11 * vf[k, s11]
+            b += wk * mk
+            rows[k, c] = wk if covered else w0f
+            rows[3 + k, c] = mk if covered else x
+            rows[6 + k, c] = vk if covered else s0f
+        b_before[c] = b if covered else x
+
+
+@njit(cache=True, nogil=True, inline="always", fastmath={"contract"}, error_model="numpy")
+def _update3_lanes(x, wa, wb, wc, ma, mb, mc, va, vb, vc, aw, d2, w0, s0_sq, min_var):
+    """``_update3``'s GMM update of one pixel in float32 with no branches: every choice (the matched Gaussian,
+    the largest weight among the matches, the replaced one with its tie rule) is a 0/1 factor, so the loops that
+    call it vectorise. Multiplying by 0 or 1 and adding 0 are exact, so the results are ``_update3``'s rounded
+    to float32 arithmetic. All arguments float32; returns the 9 new parameters and B (eq. 8)."""
+    one, zero, tiny = np.float32(1.0), np.float32(0.0), np.float32(_TINY_WEIGHT)
+    keep = one - aw
+    da, db, dc = x - ma, x - mb, x - mc
+    ok_a = np.float32(da * da <= d2 * va)
+    ok_b = np.float32(db * db <= d2 * vb)
+    ok_c = np.float32(dc * dc <= d2 * vc)
+    best_w = ok_a * wa - (one - ok_a)  # the first match's weight, or -1
+    sel_b = ok_b * np.float32(wb > best_w)
+    best_w = sel_b * wb + (one - sel_b) * best_w
+    is_c = ok_c * np.float32(wc > best_w)
+    is_b = sel_b * (one - is_c)
+    is_a = ok_a * (one - sel_b) * (one - is_c)
+    matched = max(max(ok_a, ok_b), ok_c)
+    unmatched = one - matched
+    w_best = is_a * wa + is_b * wb + is_c * wc
+    d_best = is_a * da + is_b * db + is_c * dc
+    v_best = is_a * va + is_b * vb + is_c * vc
+    rate = min(aw / max(w_best, tiny), one)
+    v_new = max((one - rate) * v_best + rate * d_best * d_best, min_var)
+    rep_c = np.float32(wc <= min(wa, wb))  # no match: the smallest weight is replaced, ties → the highest k
+    rep_b = (one - rep_c) * np.float32(wb <= wa)
+    rep_a = (one - rep_c) * (one - rep_b)
+    fill_a, fill_b, fill_c = unmatched * rep_a, unmatched * rep_b, unmatched * rep_c
+    wa = matched * (keep * wa + is_a * aw) + unmatched * (rep_a * w0 + (one - rep_a) * wa)
+    wb = matched * (keep * wb + is_b * aw) + unmatched * (rep_b * w0 + (one - rep_b) * wb)
+    wc = matched * (keep * wc + is_c * aw) + unmatched * (rep_c * w0 + (one - rep_c) * wc)
+    ma = is_a * ((one - rate) * ma + rate * x) + fill_a * x + (one - is_a - fill_a) * ma
+    mb = is_b * ((one - rate) * mb + rate * x) + fill_b * x + (one - is_b - fill_b) * mb
+    mc = is_c * ((one - rate) * mc + rate * x) + fill_c * x + (one - is_c - fill_c) * mc
+    va = is_a * v_new + fill_a * s0_sq + (one - is_a - fill_a) * va
+    vb = is_b * v_new + fill_b * s0_sq + (one - is_b - fill_b) * vb
+    vc = is_c * v_new + fill_c * s0_sq + (one - is_c - fill_c) * vc
+    total = wa + wb + wc
+    inv = one / total if total > zero else one
+    wa, wb, wc = wa * inv, wb * inv, wc * inv
+    return wa, wb, wc, ma, mb, mc, va, vb, vc, wa * ma + wb * mb + wc * mc
+
+
+@njit(cache=True, nogil=True, fastmath={"contract"}, error_model="numpy")
+def _update3_wm_row(rows, xrow, wd, aw, d2, w0, s0_sq, min_var, wa_out, wb_out, wc_out, ma_out, mb_out, mc_out,
+                    b_after):
+    """``_update3_lanes`` over one row of ``rows`` (9, W), storing the new weights and means into the model's rows
+    (``wa_out`` … ``mc_out``, (W,) each) and B after the update into ``b_after`` (W,). The variances come from
+    ``_update3_v_row``: one loop storing all ten results needs more run-time overlap checks of its arrays than
+    LLVM makes before it vectorises; two loops of the same arithmetic need fewer, and vectorised they cost far less
+    than one scalar loop."""
+    aw, d2, w0, s0_sq, min_var = (np.float32(aw), np.float32(d2), np.float32(w0), np.float32(s0_sq),
+                                  np.float32(min_var))
+    for c in range(wd):
+        wa, wb, wc, ma, mb, mc, _va, _vb, _vc, b = _update3_lanes(
+            np.float32(xrow[c]), rows[0, c], rows[1, c], rows[2, c], rows[3, c], rows[4, c], rows[5, c],
+            rows[6, c], rows[7, c], rows[8, c], aw, d2, w0, s0_sq, min_var)
+        wa_out[c] = wa
+        wb_out[c] = wb
+        wc_out[c] = wc
+        ma_out[c] = ma
+        mb_out[c] = mb
+        mc_out[c] = mc
+        b_after[c] = b
+
+
+@njit(cache=True, nogil=True, fastmath={"contract"}, error_model="numpy")
+def _update3_v_row(rows, xrow, wd, aw, d2, w0, s0_sq, min_var, va_out, vb_out, vc_out):
+    """The new variances of ``_update3_lanes`` over one row, into the model's rows; see ``_update3_wm_row``."""
+    aw, d2, w0, s0_sq, min_var = (np.float32(aw), np.float32(d2), np.float32(w0), np.float32(s0_sq),
+                                  np.float32(min_var))
+    for c in range(wd):
+        _wa, _wb, _wc, _ma, _mb, _mc, va, vb, vc, _b = _update3_lanes(
+            np.float32(xrow[c]), rows[0, c], rows[1, c], rows[2, c], rows[3, c], rows[4, c], rows[5, c],
+            rows[6, c], rows[7, c], rows[8, c], aw, d2, w0, s0_sq, min_var)
+        va_out[c] = va
+        vb_out[c] = vb
+        vc_out[c] = vc
 
 
 @njit(cache=True, nogil=True)
 def step_warp3(w, m, v, w2, m2, v2, frame, background, bw, hm, alpha_w, d2, t, w0, s0_sq, min_var, t_grad_px,
                decide_before):
-    """``step_warp`` for K = 3 (same arguments and semantics; the bilinear in float32 with fused multiply-adds,
-    ``_warp_gather3_row``, so the values can differ from ``step_warp``'s in the last bit)."""
-    h, wd, _ = w.shape
+    """``step_warp`` for K = 3 (same arguments, (3, H, W) planes, same semantics) in float32 arithmetic and
+    vectorised passes per row: the taps (``_warp_row``), the warped cells (``_warp_gather3_row``), the branch-free
+    update straight into the new model's rows (``_update3_wm_row``, ``_update3_v_row``); the values can differ
+    from ``step_warp``'s (float64) in the last bits of float32."""
+    _, h, wd = w.shape
     src, fx, fy = np.empty(wd, np.int32), np.empty(wd, np.float32), np.empty(wd, np.float32)
     rows = np.empty((9, wd), np.float32)
-    wf, mf, vf = w.reshape(-1, 3), m.reshape(-1, 3), v.reshape(-1, 3)
+    b_after = np.empty(wd, np.float32)
+    wf, mf, vf = w.reshape(3, -1), m.reshape(3, -1), v.reshape(3, -1)
+    t32 = np.float32(t)
     for r in range(h):
+        xrow = frame[r]
         _warp_row(hm, h, wd, r, src, fx, fy)
-        _warp_gather3_row(wf, mf, vf, wd, src, fx, fy, rows)
-        for c in range(wd):
-            x = np.float64(frame[r, c])
-            if src[c] >= 0:
-                wa, wb, wc = np.float64(rows[0, c]), np.float64(rows[1, c]), np.float64(rows[2, c])
-                ma, mb, mc = np.float64(rows[3, c]), np.float64(rows[4, c]), np.float64(rows[5, c])
-                va, vb, vc = np.float64(rows[6, c]), np.float64(rows[7, c]), np.float64(rows[8, c])
-                background[r, c] = (wa * ma + wb * mb + wc * mc) / max(wa + wb + wc, 1e-6)
-            else:
-                wa = wb = wc = w0
-                ma = mb = mc = x
-                va = vb = vc = s0_sq
-                background[r, c] = x
-            wa, wb, wc, ma, mb, mc, va, vb, vc, b = _update3(x, wa, wb, wc, ma, mb, mc, va, vb, vc,
-                                                             alpha_w, d2, w0, s0_sq, min_var)
-            _store3(w2, m2, v2, r, c, wa, wb, wc, ma, mb, mc, va, vb, vc)
-            if not decide_before:
-                bw[r, c] = 1 if abs(x - b) > t else 0
-        if decide_before and r >= 1:
+        _warp_gather3_row(wf, mf, vf, xrow, wd, src, fx, fy, w0, s0_sq, rows, background[r])
+        _update3_wm_row(rows, xrow, wd, alpha_w, d2, w0, s0_sq, min_var, w2[0, r], w2[1, r], w2[2, r],
+                        m2[0, r], m2[1, r], m2[2, r], b_after)
+        _update3_v_row(rows, xrow, wd, alpha_w, d2, w0, s0_sq, min_var, v2[0, r], v2[1, r], v2[2, r])
+        if not decide_before:
+            bwr = bw[r]
+            for c in range(wd):
+                bwr[c] = abs(np.float32(xrow[c]) - b_after[c]) > t32
+        elif r >= 1:
             _warp_decide_row(frame, background, bw, r - 1, t, t_grad_px)
     if decide_before:
         _warp_decide_row(frame, background, bw, h - 1, t, t_grad_px)

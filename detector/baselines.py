@@ -66,9 +66,12 @@ class Registration(enum.Enum):
 class HomographyGmmDetector:
     """``homo``: the GMM of ``gmm``/``sw`` compensated by image registration instead of the IMU (the paper's HOMO
     row): Shi–Tomasi corners of the previous frame tracked into the current one by pyramidal Lucas–Kanade, a RANSAC
-    homography previous → current, and every (H, W, K) model plane warped by it (cv2.warpPerspective, bilinear;
-    the uncovered border gets the fill of docs/algorithm.md: w0, s0², m = the current pixel). Then the same GMM
-    update, median filters and object finder. The motion argument is validated and ignored.
+    homography previous → current, and every (H, W, K) model plane warped by it (bilinear at the point the
+    homography maps each pixel to; a pixel whose point lies outside the previous frame's pixel centres gets the
+    fill of docs/algorithm.md: w0, s0², m = the current pixel). Then the same GMM update (eqs. 1–7), median filters
+    and object finder. The warp, the fill and the update are one numba pass over the model
+    (``detector._kernels.step_warp3``; float32 arithmetic, ``step_warp`` for K ≠ 3). The motion argument is
+    validated and ignored.
 
     Falls back to the identity warp when fewer than ``min_inliers`` tracks support a homography (counted in
     ``fallback_frames``).
@@ -81,8 +84,8 @@ class HomographyGmmDetector:
 
     ``registration_px`` (None: the test above, BW = |X - B| > T with B after the update): sw-subpix's decision
     rule on the warped model instead, BW = |X - B| > T + registration_px · (|∂B/∂x| + |∂B/∂y|), with B the warped
-    model's background (Σ w m / Σ w, the fill's X where uncovered) before it learns X and the gradients central
-    differences per pixel. ``sw-warp`` is homo-imu with this rule at ``SW_WARP_REGISTRATION_PX``.
+    model's background (Σ w m, the fill's X where uncovered) before it learns X and the gradients half the
+    central differences. ``sw-warp`` is homo-imu with this rule at ``SW_WARP_REGISTRATION_PX``.
     """
 
     name = "homo"
@@ -154,14 +157,15 @@ class HomographyGmmDetector:
         if self._w is None:
             h, w = gray.shape
             if h < 2 or w < 2:
-                raise ValueError(f"{self.name}: frame {frame.index}: expected at least 2 x 2 px (the bilinear "
-                                 f"warp), found {w} x {h}")
+                raise ValueError(f"{self.name}: expected frames of at least 2 x 2 px (the bilinear warp), found "
+                                 f"{w} x {h}")
             self._shape = (h, w)
-            self._w, self._m, self._v, self._w2, self._m2, self._v2 = (np.empty((h, w, p.k), np.float32)
+            # one (H, W) plane per Gaussian and parameter: the kernel's update stores rows of them, vectorised
+            self._w, self._m, self._v, self._w2, self._m2, self._v2 = (np.empty((p.k, h, w), np.float32)
                                                                        for _ in range(6))
             self._background = np.empty((h, w), np.float32)
             self._bw = np.empty((h, w), np.uint8)
-            _kernels.gmm_init(self._w, self._m, self._v, gray, p.s0_sq)
+            _kernels.gmm_init(*(np.transpose(a, (1, 2, 0)) for a in (self._w, self._m, self._v)), gray, p.s0_sq)
             self._prev = gray
             return Detections(np.zeros(gray.shape, bool), (), DetectorStats(0, 0, time.perf_counter() - t0))
         if self.registration is Registration.FEATURES:
@@ -198,7 +202,7 @@ def make_homo_imu(**params) -> HomographyGmmDetector:
 
 
 #: sw-warp's registration uncertainty (px) in its gradient threshold, measured on the library (docs/detector.md)
-SW_WARP_REGISTRATION_PX = 1.0
+SW_WARP_REGISTRATION_PX = 1.25
 
 
 def make_sw_warp(*, registration_px: float = SW_WARP_REGISTRATION_PX, **params) -> HomographyGmmDetector:
