@@ -210,3 +210,49 @@ def test_a_small_sweep_reports_the_counts_it_flew_and_resumes_without_reflying(t
     assert main([*argv, "--resume"]) == 0
     assert _rows(out / "results.sqlite") == before
     assert json.loads((out / "sweep.json").read_text())["risk_ratio"] == rr
+
+
+def test_regress_policy_flag_flies_every_run_with_that_policy(tmp_path, capsys):
+    """``uavtb regress SUITE --policy NAME``: the suite's runs flown by another policy (its id in the run ids, the
+    suite's policy parameters dropped), judged by the suite's criteria (the unequipped ego fails them on a collision
+    course: exit 1); an unknown policy is a user error (exit 2) naming --policy."""
+    suite = _suite(tmp_path, "one", """\
+        schema_version: 1
+        name: one
+        runs:
+          - scenario: cc_crossing_uav
+            detector: oracle
+            render: false
+            policies: [baseline]
+            policy_params: {tau_alert_s: 9.0}
+          - scenario: cc_crossing_uav
+            detector: oracle
+            render: false
+            policy: oracle
+        criteria:
+          - outcome in [clear, avoided, loss_of_well_clear]
+        report: {plots: false}
+        """)
+    junit = tmp_path / "junit.xml"
+    assert main(["regress", str(suite), "--policy", "none", "--junit", str(junit), "--report", str(tmp_path / "r"),
+                 "--no-progress"]) == 1
+    cases = ET.parse(junit).getroot().findall("./testsuite/testcase")
+    assert [c.get("name") for c in cases] == ["cc_crossing_uav.oracle.none.s22"]
+    assert cases[0].find("failure") is not None
+    capsys.readouterr()
+    assert main(["regress", str(suite), "--policy", "nonesuch", "--report", str(tmp_path / "r2"),
+                 "--no-progress"]) == 2
+    assert "--policy: expected a policy" in capsys.readouterr().err
+
+
+def test_with_policy_names_a_model_path_by_its_folder(tmp_path):
+    from sim.batch.suite import suite_from_dict, with_policy
+
+    suite = suite_from_dict({"schema_version": 1, "name": "s", "runs": [
+        {"scenario": "cc_crossing_uav", "detector": "oracle", "policies": ["baseline", "oracle"]}]})
+    model = tmp_path / "models" / "ppo_avoid"
+    flown = with_policy(suite, str(model))
+    assert [r.run_id for r in flown.runs] == ["cc_crossing_uav.oracle.ppo_avoid.s22"]
+    assert flown.runs[0].policy == str(model.resolve()) and flown.runs[0].policy_params == {}
+    assert flown.content_hash != suite.content_hash
+    assert with_policy(suite, str(model / "policy.json")).runs[0].run_id == "cc_crossing_uav.oracle.ppo_avoid.s22"

@@ -49,6 +49,9 @@ def add_commands(sub) -> None:
     p.add_argument("--update-baseline", action="store_true",
                    help="write this run's results as the baseline FILE (instead of comparing)")
     p.add_argument("--junit", type=Path, default=None, metavar="FILE", help="also write JUnit XML")
+    p.add_argument("--policy", default=None, metavar="NAME|PATH",
+                   help="fly every run with this policy instead of the suite's: a registered name or a trained "
+                        "model's folder (its own parameters; the suite's policy_params are dropped)")
     _add_batch_args(p)
     p.set_defaults(func=cmd_regress)
 

@@ -23,7 +23,7 @@ from pathlib import Path
 
 from sim.batch.metrics import flat_metrics, format_value, value_from_json, value_to_json
 from sim.batch.store import STORE_NAME, ResultStore, TaskResult
-from sim.batch.suite import IDENTITY_FIELDS, OPTIONAL_IDENTITY_FIELDS, RunSpec, Suite, load_suite
+from sim.batch.suite import IDENTITY_FIELDS, OPTIONAL_IDENTITY_FIELDS, RunSpec, Suite, load_suite, with_policy
 from sim.loop.daa import RunMetrics
 
 BASELINE_SCHEMA = "uavtb.batch.baseline/1"
@@ -160,6 +160,11 @@ def run_regress(args: argparse.Namespace) -> int:
     from sim.batch.reports import write_suite_reports
 
     suite = load_suite(args.suite)
+    if getattr(args, "policy", None) is not None:
+        from sim.batch.cli import _check_policy
+
+        _check_policy(args.policy)
+        suite = with_policy(suite, args.policy)
     if args.update_baseline and args.baseline is None:
         raise BatchInputError("--update-baseline: expected --baseline FILE to write, found none")
     baseline = None

@@ -96,11 +96,22 @@ class RunSpec:
         """Stable id: ``[label.]<scenario>.<detector>.<policy>.s<seed>[+<overrides hash>]``. It leaves out the
         detector and policy parameters, so that a run whose parameters changed is compared with its baseline."""
         stem = Path(self.scenario).stem if ("/" in self.scenario or self.scenario.endswith(".yaml")) else self.scenario
-        rid = f"{stem}.{self.detector}.{self.policy}.s{self.seed}"
+        rid = f"{stem}.{self.detector}.{self.policy_label}.s{self.seed}"
         if self.overrides:
             text = json.dumps(dict(self.overrides), sort_keys=True, separators=(",", ":"), default=str)
             rid += "+" + hashlib.sha256(text.encode()).hexdigest()[:8]
         return f"{self.label}.{rid}" if self.label else rid
+
+    @property
+    def policy_label(self) -> str:
+        """The policy's name, or for a trained model's path its folder's name (run ids and file names hold no
+        path separators)."""
+        from sim.loop.policies import is_model_path
+
+        if not is_model_path(self.policy):
+            return self.policy
+        path = Path(self.policy)
+        return path.parent.name if path.suffix == ".json" else path.name
 
     def load_scenario(self) -> Scenario:
         """The base scenario with ``overrides`` applied (validated by the scenario loader)."""
@@ -189,6 +200,22 @@ class Suite:
         text = json.dumps([[r.to_json() for r in self.runs], [c.text for c in self.criteria],
                            [dataclasses.astuple(t) for t in self.tolerances]], sort_keys=True, default=str)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def with_policy(suite: Suite, policy: str) -> Suite:
+    """``suite`` with every run flown by ``policy`` (a registered name, or a trained model's path, made absolute so
+    that workers elsewhere find it) and no policy parameters (the suite's were its own policy's). Runs that
+    differed only by their policy become one. The content hash changes with the runs, so a results store of the
+    suite as written is never resumed by this one."""
+    from sim.loop.policies import is_model_path
+
+    if is_model_path(policy):
+        policy = str(Path(policy).resolve())
+    runs: dict[str, RunSpec] = {}
+    for run in suite.runs:
+        new = dataclasses.replace(run, policy=policy, policy_params={})
+        runs.setdefault(new.run_id, new)
+    return dataclasses.replace(suite, runs=tuple(runs.values()))
 
 
 # ------------------------------------------------------------------------------------------------ loading
