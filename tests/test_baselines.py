@@ -61,8 +61,8 @@ def test_homo_imu_warps_by_the_motion_argument():
 def test_sw_warp_is_homo_imu_with_the_gradient_rule():
     """``sw-warp``: homo-imu's warped model with sw-subpix's decision rule. Without ``registration_px`` it is
     homo-imu, mask for mask; with it, on the rotating camera (true motions) it keeps homo-imu's recall and has
-    well under its false-positive pixels (the test fails if the rule is not applied: 237 pixels against 92 when
-    written)."""
+    well under its false-positive pixels (the test fails if the rule is not applied: 237 pixels against 61 at
+    registration_px 1.25)."""
     from detector.baselines import SW_WARP_REGISTRATION_PX
 
     det = make_detector("sw-warp")
@@ -75,7 +75,7 @@ def test_sw_warp_is_homo_imu_with_the_gradient_rule():
     ev = evaluate_sequences([sequence_from_frames("rot", frames, [f.true_motion for f in frames])],
                             ["homo-imu", "sw-warp"], warmup_frames=10)
     warp, ref = ev.pooled("sw-warp").pixels, ev.pooled("homo-imu").pixels
-    assert warp.tp >= 0.99 * ref.tp and warp.fp < 0.6 * ref.fp, (warp, ref)
+    assert warp.tp >= 0.99 * ref.tp and warp.fp < 0.4 * ref.fp, (warp, ref)
     with pytest.raises(ValueError, match="registration_px: expected None or a finite value >= 0"):
         make_detector("sw-warp", registration_px=-1.0)
 
