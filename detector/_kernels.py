@@ -864,6 +864,13 @@ def _update3_lanes(x, wa, wb, wc, ma, mb, mc, va, vb, vc, aw, d2, w0, s0_sq, min
     return wa, wb, wc, ma, mb, mc, va, vb, vc, wa * ma + wb * mb + wc * mc
 
 
+@njit(cache=True, nogil=True, inline="always", fastmath={"contract"}, error_model="numpy")
+def _update3_column(rows, xrow, c, aw, d2, w0, s0_sq, min_var):
+    """``_update3_lanes`` of column ``c`` of the row buffers ``rows`` (9, W) and the pixels ``xrow``."""
+    return _update3_lanes(np.float32(xrow[c]), rows[0, c], rows[1, c], rows[2, c], rows[3, c], rows[4, c],
+                          rows[5, c], rows[6, c], rows[7, c], rows[8, c], aw, d2, w0, s0_sq, min_var)
+
+
 @njit(cache=True, nogil=True, fastmath={"contract"}, error_model="numpy")
 def _update3_wm_row(rows, xrow, wd, aw, d2, w0, s0_sq, min_var, wa_out, wb_out, wc_out, ma_out, mb_out, mc_out,
                     b_after):
@@ -875,9 +882,7 @@ def _update3_wm_row(rows, xrow, wd, aw, d2, w0, s0_sq, min_var, wa_out, wb_out, 
     aw, d2, w0, s0_sq, min_var = (np.float32(aw), np.float32(d2), np.float32(w0), np.float32(s0_sq),
                                   np.float32(min_var))
     for c in range(wd):
-        wa, wb, wc, ma, mb, mc, _va, _vb, _vc, b = _update3_lanes(
-            np.float32(xrow[c]), rows[0, c], rows[1, c], rows[2, c], rows[3, c], rows[4, c], rows[5, c],
-            rows[6, c], rows[7, c], rows[8, c], aw, d2, w0, s0_sq, min_var)
+        wa, wb, wc, ma, mb, mc, _va, _vb, _vc, b = _update3_column(rows, xrow, c, aw, d2, w0, s0_sq, min_var)
         wa_out[c] = wa
         wb_out[c] = wb
         wc_out[c] = wc
@@ -893,9 +898,7 @@ def _update3_v_row(rows, xrow, wd, aw, d2, w0, s0_sq, min_var, va_out, vb_out, v
     aw, d2, w0, s0_sq, min_var = (np.float32(aw), np.float32(d2), np.float32(w0), np.float32(s0_sq),
                                   np.float32(min_var))
     for c in range(wd):
-        _wa, _wb, _wc, _ma, _mb, _mc, va, vb, vc, _b = _update3_lanes(
-            np.float32(xrow[c]), rows[0, c], rows[1, c], rows[2, c], rows[3, c], rows[4, c], rows[5, c],
-            rows[6, c], rows[7, c], rows[8, c], aw, d2, w0, s0_sq, min_var)
+        _wa, _wb, _wc, _ma, _mb, _mc, va, vb, vc, _b = _update3_column(rows, xrow, c, aw, d2, w0, s0_sq, min_var)
         va_out[c] = va
         vb_out[c] = vb
         vc_out[c] = vc
