@@ -875,12 +875,11 @@ def _update3_column(rows, xrow, c, aw, d2, w0, s0_sq, min_var):
 def _update3_wm_row(rows, xrow, wd, aw, d2, w0, s0_sq, min_var, wa_out, wb_out, wc_out, ma_out, mb_out, mc_out,
                     b_after):
     """``_update3_lanes`` over one row of ``rows`` (9, W), storing the new weights and means into the model's rows
-    (``wa_out`` … ``mc_out``, (W,) each) and B after the update into ``b_after`` (W,). The variances come from
+    (``wa_out`` … ``mc_out``, (W,) each) and B after the update into ``b_after`` (W,); the parameters float32.
+    The variances come from
     ``_update3_v_row``: one loop storing all ten results needs more run-time overlap checks of its arrays than
     LLVM makes before it vectorises; two loops of the same arithmetic need fewer, and vectorised they cost far less
     than one scalar loop."""
-    aw, d2, w0, s0_sq, min_var = (np.float32(aw), np.float32(d2), np.float32(w0), np.float32(s0_sq),
-                                  np.float32(min_var))
     for c in range(wd):
         wa, wb, wc, ma, mb, mc, _va, _vb, _vc, b = _update3_column(rows, xrow, c, aw, d2, w0, s0_sq, min_var)
         wa_out[c] = wa
@@ -895,8 +894,6 @@ def _update3_wm_row(rows, xrow, wd, aw, d2, w0, s0_sq, min_var, wa_out, wb_out, 
 @njit(cache=True, nogil=True, fastmath={"contract"}, error_model="numpy")
 def _update3_v_row(rows, xrow, wd, aw, d2, w0, s0_sq, min_var, va_out, vb_out, vc_out):
     """The new variances of ``_update3_lanes`` over one row, into the model's rows; see ``_update3_wm_row``."""
-    aw, d2, w0, s0_sq, min_var = (np.float32(aw), np.float32(d2), np.float32(w0), np.float32(s0_sq),
-                                  np.float32(min_var))
     for c in range(wd):
         _wa, _wb, _wc, _ma, _mb, _mc, va, vb, vc, _b = _update3_column(rows, xrow, c, aw, d2, w0, s0_sq, min_var)
         va_out[c] = va
@@ -917,13 +914,13 @@ def step_warp3(w, m, v, w2, m2, v2, frame, background, bw, hm, alpha_w, d2, t, w
     b_after = np.empty(wd, np.float32)
     wf, mf, vf = w.reshape(3, -1), m.reshape(3, -1), v.reshape(3, -1)
     t32 = np.float32(t)
+    f32 = (np.float32(alpha_w), np.float32(d2), np.float32(w0), np.float32(s0_sq), np.float32(min_var))
     for r in range(h):
         xrow = frame[r]
         _warp_row(hm, h, wd, r, src, fx, fy)
         _warp_gather3_row(wf, mf, vf, xrow, wd, src, fx, fy, w0, s0_sq, rows, background[r])
-        _update3_wm_row(rows, xrow, wd, alpha_w, d2, w0, s0_sq, min_var, w2[0, r], w2[1, r], w2[2, r],
-                        m2[0, r], m2[1, r], m2[2, r], b_after)
-        _update3_v_row(rows, xrow, wd, alpha_w, d2, w0, s0_sq, min_var, v2[0, r], v2[1, r], v2[2, r])
+        _update3_wm_row(rows, xrow, wd, *f32, w2[0, r], w2[1, r], w2[2, r], m2[0, r], m2[1, r], m2[2, r], b_after)
+        _update3_v_row(rows, xrow, wd, *f32, v2[0, r], v2[1, r], v2[2, r])
         if not decide_before:
             bwr = bw[r]
             for c in range(wd):
