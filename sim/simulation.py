@@ -119,7 +119,8 @@ class Simulation:
     ``seed``: the run seed (default ``scenario.seed``): IMU and camera noise, wind, the intruders' wandering, flock
     offsets and looks. The world seed (``scenario.world.seed``, default ``scenario.seed``) fixes terrain, sky and
     structures (``world_seed``). ``render=False``: physics-only frames: no renderer and no GL context is created,
-    ``gray`` is an empty (0, 0) array and the ground truth comes from geometry (``sim.camera``). ``imu=False``: no
+    ``gray`` is an empty (0, 0) array, the ground truth comes from geometry (``sim.camera``) and the world is
+    compiled with flat textures (``build_world(textures=False)``: the physics is the same). ``imu=False``: no
     IMU readings are made (``SimStep.imu`` is empty) and MuJoCo's sensor stage is off (the IMU's gyro and
     accelerometer are the model's only sensors); nothing else changes, since the IMU has its own random stream and
     nothing in the simulation reads it (for a consumer that does not either, e.g. the loop on oracle boxes).
@@ -142,7 +143,8 @@ class Simulation:
         self._div_imu = divs["ego.imu.rate_hz"]
         self._div_camera = divs["ego.camera.rate_hz"]
         self.physics_hz = float(scenario.timing.physics_hz)
-        self.world: World = build_world(scenario, seed, world_seed=scenario_world_seed(scenario))
+        self.world: World = build_world(scenario, seed, world_seed=scenario_world_seed(scenario),
+                                        textures=self.render)
         self.model = self.world.model
         self.data = mujoco.MjData(self.model)
         self.camera_period_s = self._div_camera / self.physics_hz

@@ -423,14 +423,22 @@ def _add_visual_settings(spec: mujoco.MjSpec, cam: CameraConfig) -> None:
     vis.headlight.specular = [0.0, 0.0, 0.0]
 
 
-def _add_terrain(spec: mujoco.MjSpec, scenario: Scenario, streams: SeedStreams) -> None:
+def _flat_texture(width_px: int, height_px: int) -> bytes:
+    """A uniform mid-grey RGB texture: the stand-in for a world that is never rendered."""
+    return np.full((height_px, width_px, 3), 128, np.uint8).tobytes()
+
+
+def _add_terrain(spec: mujoco.MjSpec, scenario: Scenario, streams: SeedStreams, textures: bool) -> None:
     wc = scenario.world
     n_px = int(wc.texture_px)
     if n_px < 64:
         raise ScenarioError(scenario.source or f"<scenario {scenario.name}>", "world.texture_px", "an integer >= 64",
                             scenario.world.texture_px)
-    tex = spec.add_texture(name="ground", type=mujoco.mjtTexture.mjTEXTURE_2D, width=n_px, height=n_px, nchannel=3)
-    tex.data = _ground_texture_cached(streams.texture.entropy, tuple(streams.texture.spawn_key), n_px)
+    tex_px = n_px if textures else 8
+    tex = spec.add_texture(name="ground", type=mujoco.mjtTexture.mjTEXTURE_2D, width=tex_px, height=tex_px,
+                           nchannel=3)
+    tex.data = (_ground_texture_cached(streams.texture.entropy, tuple(streams.texture.spawn_key), n_px) if textures
+                else _flat_texture(tex_px, tex_px))
     mat = spec.add_material(name="ground")
     mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "ground"
     mat.texuniform = True
@@ -443,9 +451,11 @@ def _add_terrain(spec: mujoco.MjSpec, scenario: Scenario, streams: SeedStreams) 
     spec.worldbody.add_geom(name="ground", type=_G.mjGEOM_PLANE, size=[half, half, half / 4], material="ground",
                             contype=1, conaffinity=1, condim=3)
 
-    sky = spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX, width=SKY_FACE_PX,
-                           height=6 * SKY_FACE_PX, nchannel=3)
-    sky.data = _sky_texture_cached(streams.sky.entropy, tuple(streams.sky.spawn_key), SKY_FACE_PX, bool(wc.clouds))
+    face_px = SKY_FACE_PX if textures else 8
+    sky = spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX, width=face_px,
+                           height=6 * face_px, nchannel=3)
+    sky.data = (_sky_texture_cached(streams.sky.entropy, tuple(streams.sky.spawn_key), SKY_FACE_PX, bool(wc.clouds))
+                if textures else _flat_texture(face_px, 6 * face_px))
 
     # The sun: a directional light from the south-west, 50° up; shadows only if asked for.
     el, az = math.radians(50), math.radians(225)
@@ -779,12 +789,16 @@ def scenario_world_seed(scenario: Scenario) -> int:
     return int(scenario.seed if ws is None else ws)
 
 
-def build_world(scenario: Scenario, seed: int | None = None, *, world_seed: int | None = None) -> World:
+def build_world(scenario: Scenario, seed: int | None = None, *, world_seed: int | None = None,
+                textures: bool = True) -> World:
     """Compile ``scenario`` into a MuJoCo world.
 
     ``seed``: the run seed (default ``scenario.seed``): intruder trajectories (wandering, flock offsets) and looks,
     and the IMU, camera and wind streams the simulation takes from ``World.streams``. ``world_seed`` (default
-    ``scenario_world_seed(scenario)``): ground texture, sky and structures (``SeedStreams``).
+    ``scenario_world_seed(scenario)``): ground texture, sky and structures (``SeedStreams``). ``textures=False``
+    (a world that is never rendered: ``Simulation(render=False)``): flat 8 × 8 px ground and sky textures instead
+    of the generated ones (about a second of a physics-only run's start); nothing else changes, the physics and
+    the geometry are the same.
 
     Raises ScenarioError / ValueError naming the offending field for inconsistent inputs (rates that do not divide
     the physics rate, a degenerate encounter, ...).
@@ -802,7 +816,7 @@ def build_world(scenario: Scenario, seed: int | None = None, *, world_seed: int 
     # Euler is required for the mj_step1 / mj_step2 split the simulation uses (sensors and control at one time).
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_EULER
     _add_visual_settings(spec, scenario.ego.camera)
-    _add_terrain(spec, scenario, streams)
+    _add_terrain(spec, scenario, streams, textures)
     _add_structures(spec, scenario.world.structures, _rng(streams.structures), _nominal_samples(nominal,
                     scenario.duration_s), scenario.world.ground_size_m / 2)
     _add_ego(spec, scenario)

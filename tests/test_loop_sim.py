@@ -175,6 +175,22 @@ def test_physics_only_asks_for_no_gl_context(monkeypatch):
 
 
 @pytest.mark.render
+def test_physics_only_world_has_flat_textures_and_flies_the_rendered_states():
+    """``render=False`` compiles the world with flat 8 x 8 px textures (generating the ground and sky costs about
+    a second per world); the physics is the same: ego, IMU, intruders and crash state equal the rendered run's bit
+    for bit (the boxes differ by construction: geometry against the rendered mask)."""
+    sc = _scenario(intruders=_flock_and_uav())
+    with Simulation(sc, seed=5) as rendered, Simulation(sc, seed=5, render=False) as physics:
+        assert list(physics.model.tex_width) == [8, 8]
+        assert min(rendered.model.tex_width) >= 64
+        for k in range(8):
+            command = VelocityCommand([3.0, 2.0, 1.0], 0.3) if k >= 3 else None
+            a, b = rendered.step_frame(command), physics.step_frame(command)
+            _assert_same_steps([dataclasses.replace(a, frame=dataclasses.replace(a.frame, objects=b.frame.objects))],
+                               [b], images=False)
+
+
+@pytest.mark.render
 def test_physics_only_boxes_bound_the_rendered_ones_tightly():
     """Geometric boxes (bounding spheres, no margin) contain the rendered mask's box and are not much larger."""
     sc = _scenario(intruders=_flock_and_uav(), camera=CameraConfig(width_px=320, height_px=240, hfov_deg=70.0))
