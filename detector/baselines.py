@@ -66,10 +66,10 @@ class Registration(enum.Enum):
 class HomographyGmmDetector:
     """``homo``: the GMM of ``gmm``/``sw`` compensated by image registration instead of the IMU (the paper's HOMO
     row): Shi–Tomasi corners of the previous frame tracked into the current one by pyramidal Lucas–Kanade, a RANSAC
-    homography previous → current, and every (H, W, K) model plane warped by it (bilinear at the point the
-    homography maps each pixel to; a pixel whose point lies outside the previous frame's pixel centres gets the
-    fill of docs/algorithm.md: w0, s0², m = the current pixel). Then the same GMM update (eqs. 1–7), median filters
-    and object finder. The warp, the fill and the update are one numba pass over the model
+    homography previous → current, and every model plane (w, m and s² of each Gaussian) warped by it (bilinear at
+    the point the homography maps each pixel to; a pixel whose point lies outside the previous frame's pixel
+    centres gets the fill of docs/algorithm.md: w0, s0², m = the current pixel). Then the same GMM update (eqs.
+    1–7), median filters and object finder. The warp, the fill and the update are one numba pass over the model
     (``detector._kernels.step_warp3``; float32 arithmetic, ``step_warp`` for K ≠ 3). The motion argument is
     validated and ignored.
 
