@@ -686,7 +686,7 @@ def step_subpix3(w, m, v, w2, m2, v2, off_x, off_y, off_x2, off_y2, frame, backg
 # previous model's four cells around the point the homography maps it to, plane by plane (w, m and s² of every
 # Gaussian), then the GMM update. One fused pass reads the previous model once and writes the new one once, where
 # warping the 3 × K planes with OpenCV and updating them afterwards streamed the model through memory four times
-# and dominated these detectors' cost (docs/detector.md, "Benchmark").
+# and dominated these detectors' cost (docs/detector.md, "The model warp kernel").
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -698,7 +698,7 @@ def _warp_row(hm, h, wd, r, src, fx, fy):
     taps lie in the frame; a q on the last column or row has weight 1 there). Frames of at least 2 × 2 px.
 
     float32 arithmetic (q to about 1e-4 px at 1280 px: far below the registration's own error), so the loop
-    vectorises eight wide; its division was a tenth of the detector's time in float64."""
+    vectorises eight wide: about 0.95 ms per 640×480 frame, against 1.4 ms in float64."""
     f32 = np.float32
     x0 = f32(hm[0, 1] * r + hm[0, 2])  # q = (x0 + h00 c, y0 + h10 c) / (z0 + h20 c)
     y0 = f32(hm[1, 1] * r + hm[1, 2])
@@ -824,8 +824,8 @@ def _warp_gather3_row(wf, mf, vf, xrow, wd, src, fx, fy, w0, s0_sq, rows, b_befo
 def _update3_lanes(x, wa, wb, wc, ma, mb, mc, va, vb, vc, aw, d2, w0, s0_sq, min_var):
     """``_update3``'s GMM update of one pixel in float32 with no branches: every choice (the matched Gaussian,
     the largest weight among the matches, the replaced one with its tie rule) is a 0/1 factor, so the loops that
-    call it vectorise. Multiplying by 0 or 1 and adding 0 are exact, so the results are ``_update3``'s rounded
-    to float32 arithmetic. All arguments float32; returns the 9 new parameters and B (eq. 8)."""
+    call it vectorise. Multiplying by 0 or 1 and adding 0 are exact, so it computes ``_update3``'s equations, in
+    float32 arithmetic. All arguments float32; returns the 9 new parameters and B (eq. 8)."""
     one, zero, tiny = np.float32(1.0), np.float32(0.0), np.float32(_TINY_WEIGHT)
     keep = one - aw
     da, db, dc = x - ma, x - mb, x - mc
@@ -876,10 +876,9 @@ def _update3_wm_row(rows, xrow, wd, aw, d2, w0, s0_sq, min_var, wa_out, wb_out, 
                     b_after):
     """``_update3_lanes`` over one row of ``rows`` (9, W), storing the new weights and means into the model's rows
     (``wa_out`` … ``mc_out``, (W,) each) and B after the update into ``b_after`` (W,); the parameters float32.
-    The variances come from
-    ``_update3_v_row``: one loop storing all ten results needs more run-time overlap checks of its arrays than
-    LLVM makes before it vectorises; two loops of the same arithmetic need fewer, and vectorised they cost far less
-    than one scalar loop."""
+    The variances come from ``_update3_v_row``: one loop storing all ten results needs more run-time overlap
+    checks of its arrays than LLVM makes before it vectorises; two loops of the same arithmetic need fewer, and
+    vectorised they cost far less than one scalar loop."""
     for c in range(wd):
         wa, wb, wc, ma, mb, mc, _va, _vb, _vc, b = _update3_column(rows, xrow, c, aw, d2, w0, s0_sq, min_var)
         wa_out[c] = wa
