@@ -2,7 +2,7 @@
 and save it where ``uavtb run --policy`` loads it (docs/env.md, README "Training a policy").
 
     pip install -e '.[rl]'
-    python examples/train_avoid_ppo.py --out results/rl/ppo_avoid        # ~50k steps
+    python examples/train_avoid_ppo.py --out results/rl/ppo_avoid        # 400k steps: about 15 min here (docs/env.md)
     uavtb run cc_crossing_uav --detector sw-carry --policy results/rl/ppo_avoid --out results/rl/run
 
 The agent flies the collision courses of the library (``cc_*``, one env each in one process: a
@@ -61,7 +61,7 @@ class StopAfter(BaseCallback):
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("results/rl/ppo_avoid"))
-    ap.add_argument("--timesteps", type=int, default=50_000)
+    ap.add_argument("--timesteps", type=int, default=400_000)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--max-minutes", type=float, default=None, help="stop training after this wall-clock time")
     args = ap.parse_args()
