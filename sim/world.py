@@ -797,7 +797,7 @@ def build_world(scenario: Scenario, seed: int | None = None, *, world_seed: int 
     and the IMU, camera and wind streams the simulation takes from ``World.streams``. ``world_seed`` (default
     ``scenario_world_seed(scenario)``): ground texture, sky and structures (``SeedStreams``). ``textures=False``
     (a world that is never rendered: ``Simulation(render=False)``): flat 8 × 8 px ground and sky textures instead
-    of the generated ones (about a second of a physics-only run's start); nothing else changes, the physics and
+    of the generated ones (about 0.8 s per world built); nothing else changes, the physics and
     the geometry are the same.
 
     Raises ScenarioError / ValueError naming the offending field for inconsistent inputs (rates that do not divide

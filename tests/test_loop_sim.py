@@ -177,7 +177,7 @@ def test_physics_only_asks_for_no_gl_context(monkeypatch):
 @pytest.mark.render
 def test_physics_only_world_has_flat_textures_and_flies_the_rendered_states():
     """``render=False`` compiles the world with flat 8 x 8 px textures (generating the ground and sky costs about
-    a second per world); the physics is the same: ego, IMU, intruders and crash state equal the rendered run's bit
+    0.8 s per world); the physics is the same: ego, IMU, intruders and crash state equal the rendered run's bit
     for bit (the boxes differ by construction: geometry against the rendered mask)."""
     sc = _scenario(intruders=_flock_and_uav())
     with Simulation(sc, seed=5) as rendered, Simulation(sc, seed=5, render=False) as physics:

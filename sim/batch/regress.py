@@ -160,7 +160,7 @@ def run_regress(args: argparse.Namespace) -> int:
     from sim.batch.reports import write_suite_reports
 
     suite = load_suite(args.suite)
-    if getattr(args, "policy", None) is not None:
+    if args.policy is not None:
         from sim.batch.cli import _check_policy
 
         _check_policy(args.policy)
