@@ -18,7 +18,7 @@ ROOT = Path(__file__).resolve().parents[1]
 COCOTB_DIR = Path(__file__).resolve().parent / "cocotb"
 BLOCK_SOURCES = ["of_median_h.v", "of_median_v.v", "cmc_lerp.v", "cmc_interpolator.v", "bg_weight_calculator.v",
                  "bg_mean_calculator.v", "bg_variance_calculator.v", "bg_weight_normaliser.v",
-                 "bg_background_calculator.v", "pipe_divider.v", "delay_line.v", "bg_generator.v",
+                 "bg_background_calculator.v", "recip_divider.v", "delay_line.v", "bg_generator.v",
                  "of_boundary_finder.v"]
 
 
@@ -73,5 +73,35 @@ def test_blocks_with_cocotb(tmp_path: Path, monkeypatch):
     failed = [c.get("name") for c in cases if c.find("failure") is not None or c.find("error") is not None]
     names = {c.get("name") for c in cases}
     assert {"median_h_matches_golden", "median_v_matches_golden", "interpolator_matches_golden",
-            "gmm_update_matches_golden", "boundary_finder_matches_golden"} <= names, names
+            "gmm_update_matches_golden", "boundary_finder_matches_golden", "dividers_match_floor"} <= names, names
     assert not failed, failed
+
+
+def test_reciprocal_divider_steps_are_exact_for_every_divisor():
+    """recip_divider.v's integer steps (golden.recip_divide) give q0 = floor(num / den) or one less, and the
+    remainder decides which, for every divisor of the background generator's two dividers: 2^30 / sum for every
+    sum in 1025 .. 2^20 - 1, and alpha_w 2^15 / w for every w > alpha_w at 600 values of alpha_w (the ends of its
+    range and random ones); and for random operands num < den 2^20 with 20-bit divisors."""
+    sys.path.insert(0, str(COCOTB_DIR))
+    try:
+        import golden
+    finally:
+        sys.path.pop(0)
+
+    def check(num_hi, num_sh, den, den_w):
+        q0, rem = golden.recip_divide(num_hi, num_sh, den, den_w)
+        q = (np.asarray(num_hi, np.int64) << num_sh) // den
+        assert ((q - q0 == 0) | (q - q0 == 1)).all()
+        assert ((rem >= den) == (q - q0 == 1)).all() and (rem >= 0).all()
+
+    sums = np.arange(1025, 1 << 20, dtype=np.int64)
+    check(np.ones_like(sums), 30, sums, 20)
+    rng = np.random.default_rng(7)
+    alphas = np.concatenate([np.arange(0, 300), np.arange(65235, 65535), rng.integers(0, 65535, 300)])
+    w = np.arange(1, 1 << 16, dtype=np.int64)
+    for aw in alphas:
+        ws = w[w > aw]
+        check(np.full_like(ws, aw), 15, ws, 16)
+    den = rng.integers(1, 1 << 20, 1_000_000)
+    num = np.minimum((rng.random(den.size) * den * (1 << 20)).astype(np.int64), (1 << 31) - 1)
+    check(num, 0, den, 20)

@@ -1,5 +1,5 @@
 // GMM based background generator (paper Fig. 8): weight calculator and match check in parallel (G1); then the two
-// pipelined dividers (alpha_k = alpha_w / w_best, eq. 5, and the normaliser's reciprocal 2^30 / sum w); then the
+// pipelined reciprocal dividers (recip_divider) (alpha_k = alpha_w / w_best, eq. 5, and the normaliser's reciprocal 2^30 / sum w); then the
 // mean calculator, variance calculator and weight normaliser (G2); then the background calculator (G3). The shift
 // registers (delay_line) carry the pixel's parameters past the dividers. One pixel per clock, fixed latency.
 // init: the first frame after reset writes the initial model (w = (1, 0, ..), m = X, s^2 = s0^2) and no foreground.
@@ -31,6 +31,7 @@ module bg_generator #(
 );
     localparam AQ = 15;        // alpha divider quotient bits
     localparam NQ = 20;        // normaliser reciprocal quotient bits
+    localparam DLAT = 12;      // latency of both dividers (recip_divider)
     localparam MW = 48 * K;
 
     // ---- G0: input registers ----
@@ -77,28 +78,27 @@ module bg_generator #(
 
     // ---- dividers (launched from G1) ----
     wire [AQ-1:0] alpha_q;
-    pipe_divider #(.NUM_W(31), .DEN_W(16), .Q(AQ)) u_alpha_divider (
-        .clk(clk), .num({aw[15:0], 15'd0}), .den(g1_wbest), .quo(alpha_q));
+    recip_divider #(.NUM_W(16), .NUM_SH(15), .DEN_W(16), .Q(AQ)) u_alpha_divider (
+        .clk(clk), .num_hi(aw[15:0]), .den(g1_wbest), .quo(alpha_q));
     wire [NQ-1:0] rcp_q;
-    pipe_divider #(.NUM_W(31), .DEN_W(20), .Q(NQ)) u_norm_divider (
-        .clk(clk), .num(31'h40000000), .den(g1_sum), .quo(rcp_q));
+    recip_divider #(.NUM_W(1), .NUM_SH(30), .DEN_W(20), .Q(NQ)) u_norm_divider (
+        .clk(clk), .num_hi(1'b1), .den(g1_sum), .quo(rcp_q));
     wire alpha_one = (g1_wbest <= aw);          // alpha_k = 1 (eq. 5 clamp), also for w = 0
     wire rcp_sat   = (g1_sum <= 20'd1024);       // 2^30 / sum would not fit 20 bits
-    wire [AQ-1:0] alpha_qd;
-    delay_line #(.WIDTH(AQ), .DEPTH(NQ - AQ)) u_alpha_align (.clk(clk), .rst(rst), .d(alpha_q), .q(alpha_qd));
-    // payload A: what the G2 arithmetic reads, beside the divider outputs (NQ clocks); payload B: what the G2
-    // write-back reads, NQ + G2LAT clocks (G2LAT: the G2 arithmetic's latency, below)
+    wire [AQ-1:0] alpha_qd = alpha_q;          // both dividers have the same latency
+    // payload A: what the G2 arithmetic reads, beside the divider outputs (DLAT clocks); payload B: what the G2
+    // write-back reads, DLAT + G2LAT clocks (G2LAT: the G2 arithmetic's latency, below)
     localparam G2LAT = 3;
     localparam PA = 3 * 16 * K + 3 + 17 + 32 + 1 + 1;
     localparam PB = 16 + 16 + 1 + 8 + 2 * 16 * K + 1 + 3;
     wire [PA-1:0] pa;
     wire [PB-1:0] pb;
-    delay_line #(.WIDTH(PA), .DEPTH(NQ)) u_payload_a (.clk(clk), .rst(rst),
+    delay_line #(.WIDTH(PA), .DEPTH(DLAT)) u_payload_a (.clk(clk), .rst(rst),
         .d({g1_wu, g1_m, g1_v, g1_best, g1_d, g1_sq, alpha_one, rcp_sat}), .q(pa));
-    delay_line #(.WIDTH(PB), .DEPTH(NQ + G2LAT)) u_payload_b (.clk(clk), .rst(rst),
+    delay_line #(.WIDTH(PB), .DEPTH(DLAT + G2LAT)) u_payload_b (.clk(clk), .rst(rst),
         .d({g1_c, g1_r, g1_real, g1_x, g1_m, g1_v, g1_matched, g1_best}), .q(pb));
     wire dv_valid;
-    delay_line #(.WIDTH(1), .DEPTH(NQ + G2LAT), .RESET(1)) u_valid (.clk(clk), .rst(rst), .d(g1_valid),
+    delay_line #(.WIDTH(1), .DEPTH(DLAT + G2LAT), .RESET(1)) u_valid (.clk(clk), .rst(rst), .d(g1_valid),
         .q(dv_valid));
     wire [16*K-1:0] a_wu, a_m, a_v;
     wire [2:0]      a_bidx;

@@ -287,3 +287,41 @@ async def boundary_finder_matches_golden(dut):
         for _ in range(3):
             await _bf_clock(dut, out)
     assert n_exact >= 8 and n_over >= 1, (n_exact, n_over)
+
+
+DIVIDER_LATENCY = 12  # recip_divider's documented latency (clocks)
+
+
+@cocotb.test()
+async def dividers_match_floor(dut):
+    """recip_divider in the background generator's two configurations against exact floor division, one operand
+    pair per clock: alpha_w * 2^15 / w for w > alpha_w (the range the caller does not clamp), and 2^30 / sum for
+    sum > 1024 (the range it does not saturate); boundary divisors (near powers of two, the range ends) and
+    random ones."""
+    await _reset(dut)
+    rng = random.Random(11)
+    sums = [1025, 1026, (1 << 20) - 1, (1 << 20) - 2]
+    sums += [v for b in range(11, 20) for v in ((1 << b) - 1, 1 << b, (1 << b) + 1)]
+    sums += [rng.randrange(1025, 1 << 20) for _ in range(6000)]
+    alphas = []
+    for aw in (0, 1, 2, 328, 655, 1638, 16384, 32767, 65534):
+        alphas += [(aw, w) for w in (aw + 1, aw + 2, 65535, 65534) if aw < w < 65536]
+        alphas += [(aw, w) for b in range(aw.bit_length(), 16) for w in ((1 << b) - 1, 1 << b, (1 << b) + 1)
+                   if aw < w < 65536]
+    alphas += [(aw, rng.randrange(aw + 1, 65536)) for aw in (rng.randrange(65535) for _ in range(6000))]
+    n = max(len(sums), len(alphas))
+    sums += [sums[-1]] * (n - len(sums))
+    alphas += [alphas[-1]] * (n - len(alphas))
+    bad = []
+    for i in range(n + DIVIDER_LATENCY + 1):
+        await FallingEdge(dut.clk)
+        j = i - DIVIDER_LATENCY  # set at the falling edge j, captured at the next rising edge, out 12 clocks later
+        if 0 <= j < n:
+            s, (aw, w) = sums[j], alphas[j]
+            got_n, got_a = _u(dut.dvn_quo), _u(dut.dva_quo)
+            if got_n != (1 << 30) // s or got_a != (aw << 15) // w:
+                bad.append((s, got_n, (1 << 30) // s, aw, w, got_a, (aw << 15) // w))
+        if i < n:
+            dut.dvn_den.value = sums[i]
+            dut.dva_num_hi.value, dut.dva_den.value = alphas[i]
+    assert not bad, bad[:10]

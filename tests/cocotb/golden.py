@@ -1,6 +1,6 @@
-"""Pure-Python golden models of single blocks (one value at a time, no numpy), for the cocotb block tests.
-They restate the README's arithmetic table independently of detector/fixed_point.py's vectorised kernel (and a
-unit test checks the two agree)."""
+"""Pure-Python golden models of single blocks for the cocotb block tests (one value at a time, no numpy; except
+recip_divide, on numpy arrays). They restate the README's arithmetic table independently of
+detector/fixed_point.py's vectorised kernel (and a unit test checks the two agree)."""
 
 from __future__ import annotations
 
@@ -91,3 +91,26 @@ def regions_8conn(bits: list[list[int]]) -> list[tuple[int, int, int, int, int]]
                             stack.append((nx, ny))
             out.append((x0, y0, x1, y1, area))
     return sorted(out, key=lambda b: (b[1], b[0], b[3], b[2], b[4]))
+
+
+# recip_divider.v's constants: table index bits, fraction bits of the table's r0 and of the Newton step's r1
+RECIP_TB, RECIP_F0, RECIP_F1 = 10, 12, 22
+
+
+def recip_divide(num_hi, num_sh: int, den, den_w: int):
+    """recip_divider.v's steps on numpy int64 arrays, integer for integer: (q0, remainder num - q0 den) with
+    num = num_hi << num_sh; the RTL's quotient is q0 + (remainder >= den). For den >= 1."""
+    import numpy as np
+
+    tb, f0, f1 = RECIP_TB, RECIP_F0, RECIP_F1
+    num_hi = np.asarray(num_hi, np.int64)
+    den = np.asarray(den, np.int64)
+    i = np.arange(1 << tb, dtype=np.int64)
+    table = ((1 << (f0 + tb + 2)) + (1 << tb) + i) // ((1 << (tb + 1)) + 2 * i + 1)
+    p = np.frexp(den.astype(np.float64))[1].astype(np.int64) - 1  # the leading one (exact below 2^53)
+    dn = den << (den_w - 1 - p)
+    r0 = table[(dn >> (den_w - 1 - tb)) & ((1 << tb) - 1)]
+    delta = (1 << (den_w + f0)) - dn * r0
+    r1 = (r0 << (f1 - f0)) + ((r0 * delta) >> (den_w + 2 * f0 - f1))
+    q0 = ((num_hi * r1) << num_sh) >> (f1 + 1 + p)
+    return q0, (num_hi << num_sh) - q0 * den

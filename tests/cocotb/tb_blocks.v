@@ -1,5 +1,6 @@
-// Block-level test wrapper: the median filters, the interpolator, the GMM background generator and the boundary
-// finder side by side (one verilated build for the cocotb tests). Ports are the blocks' ports with a prefix.
+// Block-level test wrapper: the median filters, the interpolator, the GMM background generator, the boundary
+// finder and the reciprocal dividers side by side (one verilated build for the cocotb tests). Ports are the
+// blocks' ports with a prefix.
 module tb_blocks (
     input  wire         clk,
     input  wire         rst,
@@ -76,7 +77,13 @@ module tb_blocks (
     output wire [23:0]  bf_box_area,
     output wire         bf_done,
     output wire         bf_overflow,
-    output wire [4:0]   bf_n_labels
+    output wire [4:0]   bf_n_labels,
+    // recip_divider, the background generator's two configurations: alpha_w * 2^15 / w and 2^30 / sum
+    input  wire [15:0]  dva_num_hi,
+    input  wire [15:0]  dva_den,
+    output wire [14:0]  dva_quo,
+    input  wire [19:0]  dvn_den,
+    output wire [19:0]  dvn_quo
 );
     of_median_h #(.W(16), .N(5)) u_mh (.clk(clk), .rst(rst), .in_valid(mh_in_valid), .in_c(mh_in_c),
         .in_r(mh_in_r), .in_bit(mh_in_bit), .out_valid(mh_out_valid), .out_c(mh_out_c), .out_r(mh_out_r),
@@ -97,4 +104,8 @@ module tb_blocks (
         .in_valid(bf_in_valid), .in_c(bf_in_c), .in_r(bf_in_r), .in_bit(bf_in_bit), .min_area(bf_min_area),
         .box_valid(bf_box_valid), .box_x0(bf_box_x0), .box_y0(bf_box_y0), .box_x1(bf_box_x1), .box_y1(bf_box_y1),
         .box_area(bf_box_area), .done(bf_done), .overflow(bf_overflow), .n_labels(bf_n_labels));
+    recip_divider #(.NUM_W(16), .NUM_SH(15), .DEN_W(16), .Q(15)) u_dva (.clk(clk), .num_hi(dva_num_hi),
+        .den(dva_den), .quo(dva_quo));
+    recip_divider #(.NUM_W(1), .NUM_SH(30), .DEN_W(20), .Q(20)) u_dvn (.clk(clk), .num_hi(1'b1), .den(dvn_den),
+        .quo(dvn_quo));
 endmodule
