@@ -40,7 +40,7 @@ def scan_cycles(w: int, h: int, n: int) -> int:
 
 def test_cycles_per_pixel_on_frames_full_of_objects():
     """After a black init frame, each worst-case frame costs the scan, the pipeline latency (under 100 clocks; the
-    init frame has no foreground) and the boundary finder's end-of-frame pass: at 64 × 48 at most 1.5 clocks per
+    init frame has no foreground) and the boundary finder's end-of-frame pass: at 64 × 48 at most 1.9 clocks per
     pixel (rtl/README.md, Throughput; the frame border alone is 1.07 at this size), never a second pass."""
     from rtl_bridge.detector import RtlDetector
 
@@ -64,7 +64,7 @@ def test_cycles_per_pixel_on_frames_full_of_objects():
         rtl.close()
     print("clocks per pixel:", per_px, "init frame latency:", init_extra)
     assert max(init_extra) < 100, init_extra
-    assert max(per_px.values()) <= 1.5, per_px
+    assert max(per_px.values()) <= 1.9, per_px
     assert max(per_px.values()) > scan / (H * W) + 0.1, per_px  # the end-of-frame pass shows on these frames
 
 

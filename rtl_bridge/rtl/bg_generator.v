@@ -31,7 +31,7 @@ module bg_generator #(
 );
     localparam AQ = 15;        // alpha divider quotient bits
     localparam NQ = 20;        // normaliser reciprocal quotient bits
-    localparam DLAT = 12;      // latency of both dividers (recip_divider)
+    localparam DLAT = 13;      // latency of both dividers (recip_divider)
     localparam MW = 48 * K;
 
     // ---- G0: input registers ----

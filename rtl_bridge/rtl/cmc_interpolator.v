@@ -57,32 +57,56 @@ module cmc_interpolator #(
         end
     end
 
-    // ---- x stage ----
+    // ---- x stage: the differences S(c-1, r) - S(c, r) registered (w), then the lerps' two clocks (free-running,
+    // the token's side data beside them: wp, then x) ----
     reg  [MW-1:0] s_prev;
     reg  [7:0]    xu_prev;
-    wire [MW-1:0] sx_lerp;
+    reg           w_valid;
+    reg  [15:0]   w_c;
+    reg  [15:0]   w_r;
+    reg  [7:0]    w_xu;
+    reg  [MW-1:0] w_b;
+    reg  [17*3*K-1:0] w_dab;
+    integer jd;
+    always @(posedge clk) begin
+        if (rst) w_valid <= 1'b0;
+        else w_valid <= s_valid && (s_c != 16'd0);
+        if (s_valid) begin
+            s_prev  <= s_cur;
+            xu_prev <= s_plb;
+            w_c     <= s_c - 16'd1;
+            w_r     <= s_r;
+            w_xu    <= xu_prev;
+            w_b     <= s_cur;
+            for (jd = 0; jd < 3 * K; jd = jd + 1)
+                w_dab[17*jd +: 17] <= {1'b0, s_prev[16*jd +: 16]} - {1'b0, s_cur[16*jd +: 16]};
+        end
+    end
+    wire [MW-1:0] x_sx;
     genvar j;
     generate
         for (j = 0; j < 3 * K; j = j + 1) begin : g_lx
-            cmc_lerp u_lerp (.f(fx), .a(s_prev[16*j +: 16]), .b(s_cur[16*j +: 16]), .y(sx_lerp[16*j +: 16]));
+            cmc_lerp u_lerp (.clk(clk), .f(fx), .bypass(bypass), .dab(w_dab[17*j +: 17]), .b(w_b[16*j +: 16]),
+                .y(x_sx[16*j +: 16]));
         end
     endgenerate
-    reg           x_valid;
-    reg  [15:0]   x_c;
-    reg  [15:0]   x_r;
-    reg  [7:0]    x_xu;
-    reg  [MW-1:0] x_sx;
+    reg           wp_valid, x_valid;
+    reg  [15:0]   wp_c, wp_r, x_c, x_r;
+    reg  [7:0]    wp_xu, x_xu;
     always @(posedge clk) begin
-        if (rst) x_valid <= 1'b0;
-        else x_valid <= s_valid && (s_c != 16'd0);
-        if (s_valid) begin
-            s_prev     <= s_cur;
-            xu_prev    <= s_plb;
-            x_c        <= s_c - 16'd1;
-            x_r        <= s_r;
-            x_xu       <= xu_prev;
-            x_sx       <= bypass ? s_cur : sx_lerp;
+        if (rst) begin
+            wp_valid <= 1'b0;
+            x_valid  <= 1'b0;
+        end else begin
+            wp_valid <= w_valid;
+            x_valid  <= wp_valid;
         end
+        wp_c  <= w_c;
+        wp_r  <= w_r;
+        wp_xu <= w_xu;
+        x_c   <= wp_c;
+        x_r   <= wp_r;
+        x_xu  <= wp_xu;
     end
 
     // ---- y stage: Sx line buffer (read-first) ----
@@ -109,13 +133,13 @@ module cmc_interpolator #(
             y_sx <= x_sx;
         end
     end
-    // the line buffer's block RAM output is registered once more before the y multiply-add
+    // the line buffer's block RAM output, less Sx(c, r), is registered (z) before the y lerps' two clocks (zp, q)
     reg           z_valid;
     reg  [15:0]   z_c;
     reg  [15:0]   z_r;
     reg  [7:0]    z_xu;
-    reg  [MW-1:0] z_up;
     reg  [MW-1:0] z_sx;
+    reg  [17*3*K-1:0] z_dab;
     always @(posedge clk) begin
         if (rst) z_valid <= 1'b0;
         else z_valid <= y_valid;
@@ -123,25 +147,45 @@ module cmc_interpolator #(
             z_c  <= y_c;
             z_r  <= y_r;
             z_xu <= y_xu;
-            z_up <= slb_q;
             z_sx <= y_sx;
+            for (jd = 0; jd < 3 * K; jd = jd + 1)
+                z_dab[17*jd +: 17] <= {1'b0, slb_q[16*jd +: 16]} - {1'b0, y_sx[16*jd +: 16]};
         end
     end
     wire [MW-1:0] my_lerp;
     generate
         for (j = 0; j < 3 * K; j = j + 1) begin : g_ly
-            cmc_lerp u_lerp (.f(fy), .a(z_up[16*j +: 16]), .b(z_sx[16*j +: 16]), .y(my_lerp[16*j +: 16]));
+            cmc_lerp u_lerp (.clk(clk), .f(fy), .bypass(bypass), .dab(z_dab[17*j +: 17]), .b(z_sx[16*j +: 16]),
+                .y(my_lerp[16*j +: 16]));
         end
     endgenerate
+    reg           zp_valid, q_valid;
+    reg  [15:0]   zp_c, zp_r, q_c, q_r;
+    reg  [7:0]    zp_xu, q_xu;
+    always @(posedge clk) begin
+        if (rst) begin
+            zp_valid <= 1'b0;
+            q_valid  <= 1'b0;
+        end else begin
+            zp_valid <= z_valid;
+            q_valid  <= zp_valid;
+        end
+        zp_c  <= z_c;
+        zp_r  <= z_r;
+        zp_xu <= z_xu;
+        q_c   <= zp_c;
+        q_r   <= zp_r;
+        q_xu  <= zp_xu;
+    end
     always @(posedge clk) begin
         if (rst) m_valid <= 1'b0;
-        else m_valid <= z_valid;
-        if (z_valid) begin
-            m_c     <= z_c;
-            m_r     <= z_r;
-            m_real  <= (z_c < W16) && (z_r < H16);
-            m_x     <= z_xu;
-            m_model <= bypass ? z_sx : my_lerp;
+        else m_valid <= q_valid;
+        if (q_valid) begin
+            m_c     <= q_c;
+            m_r     <= q_r;
+            m_real  <= (q_c < W16) && (q_r < H16);
+            m_x     <= q_xu;
+            m_model <= my_lerp;
         end
     end
 endmodule

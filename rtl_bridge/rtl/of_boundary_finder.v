@@ -7,9 +7,13 @@
 // else NW's, else NE's, else a new one. Contiguous pixels of a row share one label, so at most one equivalence
 // per pixel can arise (W or NW with NE across a gap at N); it is appended to the edge memory. Each run of 1s is
 // accumulated in registers and merged into its label's statistics (bbox, area) when it ends.
-// End of frame: (1) union-find over the edge list, linking the larger root to the smaller; (2) labels in
-// ascending order are pointed at their root (parent[l] < l, so parent[parent[l]] is already a root) and their
-// statistics merged into the root's; (3) roots with area >= min_area are emitted on the box port.
+// Pipeline for the clock: L0 reads the label line buffer, L1 decides the label, L2 deduplicates and appends the
+// candidate edge; a run's statistics update reads the table at E0, has the data at E1, registers it and writes
+// the merge at E2 (forwarding the two writes before it).
+// End of frame, one step every other clock (a table read, its data registered, then used): (1) union-find over the
+// edge list, linking the larger root to the smaller; (2) labels in ascending order are pointed at their root
+// (parent[l] < l, so parent[parent[l]] is already a root) and their statistics merged into the root's; (3) roots
+// with area >= min_area are emitted on the box port.
 // Capacity: 2^LB - 1 labels and 2^EB edges per frame; beyond that the overflow flag is set (result not exact).
 module of_boundary_finder #(
     parameter W  = 64,
@@ -74,6 +78,9 @@ module of_boundary_finder #(
     reg [LB-1:0] last_ea;
     reg [LB-1:0] last_eb;
     reg          any_edge;
+    reg          c_valid;                        // L2: the candidate edge of the previous clock
+    reg [LB-1:0] c_ea;
+    reg [LB-1:0] c_eb;
     reg [LB-1:0] run_lab;
     reg [15:0]   run_x0;
     reg [23:0]   run_cnt;
@@ -87,26 +94,22 @@ module of_boundary_finder #(
     reg  [LB-1:0] lab;
     reg           alloc;
     reg           edge_v;
-    reg  [LB-1:0] ea;
-    reg  [LB-1:0] eb;
     always @* begin
         lab    = zero_l;
         alloc  = 1'b0;
         edge_v = 1'b0;
-        ea     = zero_l;
-        eb     = zero_l;
         if (l0_bit) begin
             if (left != zero_l) begin
                 lab = left;
                 if (nn == zero_l && ne != zero_l && ne != left) begin
-                    edge_v = 1'b1; ea = left; eb = ne;
+                    edge_v = 1'b1;                // edge (left, ne)
                 end
             end else if (nn != zero_l) begin
                 lab = nn;
             end else if (nw != zero_l) begin
                 lab = nw;
                 if (ne != zero_l && ne != nw) begin
-                    edge_v = 1'b1; ea = nw; eb = ne;
+                    edge_v = 1'b1;                // edge (nw, ne)
                 end
             end else if (ne != zero_l) begin
                 lab = ne;
@@ -145,6 +148,14 @@ module of_boundary_finder #(
     reg [LB-1:0] par_q;
     reg [SB-1:0] st_q;
     reg [2*LB-1:0] e_q;
+    // the resolution steps every other clock (act): a table read is issued on an act clock, its data (par_q,
+    // st_q, e_q) registered on the next (par_d, st_d, e_d) and used on the act clock after, so that no path runs
+    // from a table's output through logic into a table's address or data
+    reg          ph;
+    wire         act = !ph;
+    reg [LB-1:0] par_d;
+    reg [SB-1:0] st_d;
+    reg [2*LB-1:0] e_d;
 
     // statistics RMW of run events (streaming): read at the event, write one cycle later
     reg          e0_valid;
@@ -164,19 +175,24 @@ module of_boundary_finder #(
         st_ra_f = l_idx;
         e_ra    = e_idx[EB-1:0];
         case (st)
-            S_E_USE: par_ra = e_q[2*LB-1:LB];
-            S_FA:    par_ra = (par_q == fx) ? eb_s : par_q;
-            S_FB:    par_ra = par_q;
-            S_R_P:   par_ra = par_q;
+            S_E_USE: par_ra = e_d[2*LB-1:LB];
+            S_FA:    par_ra = (par_d == fx) ? eb_s : par_d;
+            S_FB:    par_ra = par_d;
+            S_R_P:   par_ra = par_d;
             S_R_SL:  st_ra_f = root;
             default: ;
         endcase
     end
-    wire [LB-1:0] st_ra = streaming ? ev_lab : st_ra_f;
+    wire [LB-1:0] st_ra = streaming ? e0_lab : st_ra_f;
     always @(posedge clk) begin
         st_q  <= stats[st_ra];
         par_q <= parent[par_ra];
         e_q   <= edges[e_ra];
+        if (ph) begin
+            par_d <= par_q;
+            st_d  <= st_q;
+            e_d   <= e_q;
+        end
     end
     function [SB-1:0] merge;
         input [SB-1:0] a;
@@ -191,26 +207,40 @@ module of_boundary_finder #(
         end
     endfunction
     wire [SB-1:0] e0_run = {e0_x0, e0_x1, e0_y, e0_y, e0_cnt};
-    // forwarding: an event on the same label in the previous cycle (a gap at W-2, then a lone pixel at W-1 that
-    // inherits the same label) has not reached the memory when this event read it
+    // E0 reads stats[e0_lab]; E1 has the data on st_q; E2 has it registered (e2_rd), merges the run and writes
     reg          e1_valid;
     reg [LB-1:0] e1_lab;
-    reg [SB-1:0] e1_val;
-    wire [SB-1:0] e0_base = (e1_valid && e1_lab == e0_lab) ? e1_val : st_q;
-    wire [SB-1:0] e0_wval = e0_fresh ? e0_run : merge(e0_base, e0_run);
+    reg [SB-1:0] e1_run;
+    reg          e1_fresh;
+    reg          e2_valid;
+    reg [LB-1:0] e2_lab;
+    reg [SB-1:0] e2_run;
+    reg          e2_fresh;
+    reg [SB-1:0] e2_rd;
+    // forwarding: the writes of the two clocks before had not reached the table when this event read it (events
+    // on one label one or two clocks apart: a run ending at a gap, then a one-pixel run inheriting its label)
+    reg          f1_valid;
+    reg [LB-1:0] f1_lab;
+    reg [SB-1:0] f1_val;
+    reg          f2_valid;
+    reg [LB-1:0] f2_lab;
+    reg [SB-1:0] f2_val;
+    wire [SB-1:0] e2_base = (f1_valid && f1_lab == e2_lab) ? f1_val
+                          : ((f2_valid && f2_lab == e2_lab) ? f2_val : e2_rd);
+    wire [SB-1:0] e2_wval = e2_fresh ? e2_run : merge(e2_base, e2_run);
 
     // one write port per table (block RAM friendly): the writers are mutually exclusive in time
     wire          live      = !rst && !start;
     wire          alloc_we  = live && l0_valid && (st == S_STREAM) && alloc;
-    wire          link_we   = live && (st == S_LINK) && (fx != ra_root);
-    wire          rpp_we    = live && (st == S_R_PP);
+    wire          link_we   = live && act && (st == S_LINK) && (fx != ra_root);
+    wire          rpp_we    = live && act && (st == S_R_PP);
     wire          par_we    = alloc_we || link_we || rpp_we;
     wire [LB-1:0] par_wa    = alloc_we ? next_lab : (link_we ? ((fx > ra_root) ? fx : ra_root) : l_idx);
-    wire [LB-1:0] par_wd    = alloc_we ? next_lab : (link_we ? ((fx > ra_root) ? ra_root : fx) : par_q);
-    wire          rsr_we    = live && (st == S_R_SR);
-    wire          st_we     = (live && e0_valid) || rsr_we;
-    wire [LB-1:0] st_wa     = rsr_we ? root : e0_lab;
-    wire [SB-1:0] st_wd     = rsr_we ? merge(st_q, sl) : e0_wval;
+    wire [LB-1:0] par_wd    = alloc_we ? next_lab : (link_we ? ((fx > ra_root) ? ra_root : fx) : par_d);
+    wire          rsr_we    = live && act && (st == S_R_SR);
+    wire          st_we     = (live && e2_valid) || rsr_we;
+    wire [LB-1:0] st_wa     = rsr_we ? root : e2_lab;
+    wire [SB-1:0] st_wd     = rsr_we ? merge(st_d, sl) : e2_wval;
     always @(posedge clk) begin
         if (par_we) parent[par_wa] <= par_wd;
         if (st_we) stats[st_wa] <= st_wd;
@@ -223,6 +253,11 @@ module of_boundary_finder #(
             box_valid <= 1'b0;
             e0_valid  <= 1'b0;
             e1_valid  <= 1'b0;
+            e2_valid  <= 1'b0;
+            c_valid   <= 1'b0;
+            f1_valid  <= 1'b0;
+            f2_valid  <= 1'b0;
+            ph        <= 1'b0;
             overflow  <= 1'b0;
             n_labels  <= zero_l;
             next_lab  <= {{(LB-1){1'b0}}, 1'b1};
@@ -233,6 +268,8 @@ module of_boundary_finder #(
             e0_valid  <= 1'b0;
             if (start) begin
                 st        <= S_STREAM;
+                ph        <= 1'b0;
+                c_valid   <= 1'b0;
                 next_lab  <= {{(LB-1){1'b0}}, 1'b1};
                 e_cnt     <= {(EB+1){1'b0}};
                 n_next    <= zero_l;
@@ -249,16 +286,6 @@ module of_boundary_finder #(
                     if (alloc) begin
                         if (next_lab == LMAX) overflow <= 1'b1;
                         else next_lab <= next_lab + {{(LB-1){1'b0}}, 1'b1};
-                    end
-                    if (edge_v && !(any_edge && ea == last_ea && eb == last_eb)) begin
-                        if (e_cnt == EMAX) overflow <= 1'b1;
-                        else begin
-                            edges[e_cnt[EB-1:0]] <= {ea, eb};
-                            e_cnt <= e_cnt + {{EB{1'b0}}, 1'b1};
-                        end
-                        last_ea  <= ea;
-                        last_eb  <= eb;
-                        any_edge <= 1'b1;
                     end
                     if (l0_bit) begin
                         if (left == zero_l) begin
@@ -284,11 +311,39 @@ module of_boundary_finder #(
                         wcnt <= 2'd0;
                     end
                 end
+                // ---- L2: the candidate edge of L1, unless it repeats the last one appended, is appended ----
+                c_valid <= l0_valid && (st == S_STREAM) && edge_v;
+                c_ea    <= (left != zero_l) ? left : nw;  // the edge's labels when edge_v (c_ea does not
+                c_eb    <= ne;                            // depend on the line buffer's output)
+                if (c_valid && !(any_edge && c_ea == last_ea && c_eb == last_eb)) begin
+                    if (e_cnt == EMAX) overflow <= 1'b1;
+                    else begin
+                        edges[e_cnt[EB-1:0]] <= {c_ea, c_eb};
+                        e_cnt <= e_cnt + {{EB{1'b0}}, 1'b1};
+                    end
+                    last_ea  <= c_ea;
+                    last_eb  <= c_eb;
+                    any_edge <= 1'b1;
+                end
                 e1_valid <= e0_valid;
                 e1_lab   <= e0_lab;
-                e1_val   <= e0_wval;
-                // ---- resolution (every table read is issued with a combinational address, data next cycle) ----
-                case (st)
+                e1_run   <= e0_run;
+                e1_fresh <= e0_fresh;
+                e2_valid <= e1_valid;
+                e2_lab   <= e1_lab;
+                e2_run   <= e1_run;
+                e2_fresh <= e1_fresh;
+                e2_rd    <= st_q;
+                f1_valid <= e2_valid;
+                f1_lab   <= e2_lab;
+                f1_val   <= e2_wval;
+                f2_valid <= f1_valid;
+                f2_lab   <= f1_lab;
+                f2_val   <= f1_val;
+                ph       <= (st == S_STREAM || st == S_IDLE) ? 1'b0 : ~ph;
+                // ---- resolution, on act clocks (a table read is issued with a combinational address from
+                // registers; its data is in par_d / st_d / e_d on the next act clock) ----
+                if (act) case (st)
                     S_WAIT: begin
                         wcnt <= wcnt + 2'd1;
                         if (wcnt == 2'd3) begin
@@ -305,23 +360,23 @@ module of_boundary_finder #(
                             st <= S_E_USE;
                         end
                     end
-                    S_E_USE: begin                    // e_q valid; reads parent[a]
-                        fx   <= e_q[2*LB-1:LB];
-                        eb_s <= e_q[LB-1:0];
+                    S_E_USE: begin                    // e_d valid; reads parent[a]
+                        fx   <= e_d[2*LB-1:LB];
+                        eb_s <= e_d[LB-1:0];
                         st   <= S_FA;
                     end
-                    S_FA: begin                       // par_q = parent[fx]
-                        if (par_q == fx) begin
+                    S_FA: begin                       // par_d = parent[fx]
+                        if (par_d == fx) begin
                             ra_root <= fx;
                             fx      <= eb_s;          // reads parent[b]
                             st      <= S_FB;
                         end else begin
-                            fx <= par_q;              // reads parent[parent[fx]]
+                            fx <= par_d;              // reads parent[parent[fx]]
                         end
                     end
                     S_FB: begin
-                        if (par_q == fx) st <= S_LINK;
-                        else fx <= par_q;
+                        if (par_d == fx) st <= S_LINK;
+                        else fx <= par_d;
                     end
                     S_LINK: begin                     // fx = root of b, ra_root = root of a (write port below)
                         e_idx <= e_idx + {{EB{1'b0}}, 1'b1};
@@ -335,20 +390,20 @@ module of_boundary_finder #(
                             st <= S_R_P;
                         end
                     end
-                    S_R_P: begin                      // par_q = parent[l]; if not a root, reads parent[p]
-                        if (par_q == l_idx) begin
+                    S_R_P: begin                      // par_d = parent[l]; if not a root, reads parent[p]
+                        if (par_d == l_idx) begin
                             l_idx <= l_idx + {{(LB-1){1'b0}}, 1'b1};
                             st    <= S_R_RD;
                         end else begin
                             st <= S_R_PP;
                         end
                     end
-                    S_R_PP: begin                     // par_q = root; parent[l] <- root; reads stats[l]
-                        root <= par_q;
+                    S_R_PP: begin                     // par_d = root; parent[l] <- root; reads stats[l]
+                        root <= par_d;
                         st   <= S_R_SL;
                     end
-                    S_R_SL: begin                     // st_q = stats[l]; reads stats[root]
-                        sl <= st_q;
+                    S_R_SL: begin                     // st_d = stats[l]; reads stats[root]
+                        sl <= st_d;
                         st <= S_R_SR;
                     end
                     S_R_SR: begin                     // stats[root] <- merge(stats[root], stats[l])
@@ -360,13 +415,13 @@ module of_boundary_finder #(
                         else st <= S_P_CHK;
                     end
                     S_P_CHK: begin
-                        if (par_q == l_idx && st_q[23:0] >= min_area) begin
+                        if (par_d == l_idx && st_d[23:0] >= min_area) begin
                             box_valid <= 1'b1;
-                            box_x0    <= st_q[SB-1 -: 16];
-                            box_x1    <= st_q[SB-17 -: 16];
-                            box_y0    <= st_q[SB-33 -: 16];
-                            box_y1    <= st_q[SB-49 -: 16];
-                            box_area  <= st_q[23:0];
+                            box_x0    <= st_d[SB-1 -: 16];
+                            box_x1    <= st_d[SB-17 -: 16];
+                            box_y0    <= st_d[SB-33 -: 16];
+                            box_y1    <= st_d[SB-49 -: 16];
+                            box_area  <= st_d[23:0];
                         end
                         l_idx <= l_idx + {{(LB-1){1'b0}}, 1'b1};
                         st    <= S_P_RD;

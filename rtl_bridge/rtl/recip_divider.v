@@ -1,4 +1,4 @@
-// Exact pipelined divider by reciprocal: quo = floor(num / den) with num = num_hi * 2^NUM_SH, LAT = 12 clocks,
+// Exact pipelined divider by reciprocal: quo = floor(num / den) with num = num_hi * 2^NUM_SH, LAT = 13 clocks,
 // one result per clock. Bit-exact with the restoring division it replaces (floor), for every input that meets
 // the precondition (checked by the caller, which muxes a saturated value otherwise): den >= 1 and num < den * 2^Q,
 // Q <= 20.
@@ -77,17 +77,22 @@ module recip_divider #(
         p2  <= p1;
         dn2 <= d1 << (DW1 - p1);
     end
-    // s3: table read
-    reg [NUM_W-1:0] n3;
-    reg [DW-1:0]    d3, dn3;
-    reg [PW-1:0]    p3;
-    reg [F0:0]      r03;
+    // s3: table read; s3b: its output registered (the block RAM's output is slow)
+    reg [NUM_W-1:0] n3, n3b;
+    reg [DW-1:0]    d3, dn3, d3b, dn3b;
+    reg [PW-1:0]    p3, p3b;
+    reg [F0:0]      r03, r03b;
     always @(posedge clk) begin
-        n3  <= n2;
-        d3  <= d2;
-        p3  <= p2;
-        dn3 <= dn2;
-        r03 <= rom[dn2[DW-2 -: TB]];
+        n3   <= n2;
+        d3   <= d2;
+        p3   <= p2;
+        dn3  <= dn2;
+        r03  <= rom[dn2[DW-2 -: TB]];
+        n3b  <= n3;
+        d3b  <= d3;
+        p3b  <= p3;
+        dn3b <= dn3;
+        r03b <= r03;
     end
     // s4: d * r0
     reg [NUM_W-1:0] n4;
@@ -96,11 +101,11 @@ module recip_divider #(
     reg [F0:0]      r04;
     reg [EW-1:0]    e4;
     always @(posedge clk) begin
-        n4  <= n3;
-        d4  <= d3;
-        p4  <= p3;
-        r04 <= r03;
-        e4  <= {{(EW-DW){1'b0}}, dn3} * {{(EW-F0-1){1'b0}}, r03};
+        n4  <= n3b;
+        d4  <= d3b;
+        p4  <= p3b;
+        r04 <= r03b;
+        e4  <= {{(EW-DW){1'b0}}, dn3b} * {{(EW-F0-1){1'b0}}, r03b};
     end
     // s5: delta = 2^(DW+F0) - d * r0
     reg [NUM_W-1:0]       n5;

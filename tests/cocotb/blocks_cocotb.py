@@ -289,7 +289,7 @@ async def boundary_finder_matches_golden(dut):
     assert n_exact >= 8 and n_over >= 1, (n_exact, n_over)
 
 
-DIVIDER_LATENCY = 12  # recip_divider's documented latency (clocks)
+DIVIDER_LATENCY = 13  # recip_divider's documented latency (clocks)
 
 
 @cocotb.test()
@@ -315,7 +315,7 @@ async def dividers_match_floor(dut):
     bad = []
     for i in range(n + DIVIDER_LATENCY + 1):
         await FallingEdge(dut.clk)
-        j = i - DIVIDER_LATENCY  # set at the falling edge j, captured at the next rising edge, out 12 clocks later
+        j = i - DIVIDER_LATENCY  # set at the falling edge j, captured at the next rising edge, out DIVIDER_LATENCY clocks later
         if 0 <= j < n:
             s, (aw, w) = sums[j], alphas[j]
             got_n, got_a = _u(dut.dvn_quo), _u(dut.dva_quo)
