@@ -11,6 +11,9 @@ it) and single-threaded (``fps_640x480_vs_mog2_1thread``, the reference of the d
 detector/bench.py); the bridge's simulation is single-threaded. Simulated cycles per CPU second (the bridge's thread's CPU time, ``time.thread_time``;
 the harness runs the frame in the calling thread with the GIL released) are reported beside the wall-clock
 cycles/s: they show how much of a slow figure is the machine's load rather than the simulation.
+The memory port (rtl/README.md, "Memory port"): clocks per pixel of the same scene at 640x480 with the harness's
+memory model at read latency 1 without stalls, at latency MEM_LATENCY without stalls and with stalls of probability
+MEM_STALL per cycle on each channel (read request, read response, write), and the ratio with to without stalls.
 ``run_benchmarks(quick)`` → {"json": {"rtl": {...}}, "table": markdown} (``report`` of the two sizes' measurements)."""
 
 from __future__ import annotations
@@ -31,6 +34,8 @@ PAPER_CYCLES_PER_PIXEL = 6.0
 
 
 MOTION = FrameMotion(1.0, -0.5)  # background shift per frame, pixels (sub-pixel in y)
+MEM_LATENCY = 8   # read latency of the memory-port measurement, cycles
+MEM_STALL = 0.1   # its stall probability per cycle and channel
 
 
 def _frames(h: int, w: int, n: int, seed: int = 0) -> list[np.ndarray]:
@@ -94,6 +99,41 @@ def _measure(h: int, w: int, n: int) -> dict:
             "ratio_to_mog2_1thread": statistics.median(ratios["1thread"])}
 
 
+def _measure_memory(h: int, w: int, n: int, latency: int = MEM_LATENCY, stall: float = MEM_STALL) -> dict:
+    """Clocks per pixel of ``n`` frames of the bench's scene (after the init frame) with the memory model at
+    latency 1 without stalls, at ``latency`` without stalls and at ``latency`` with ``stall``; the three runs'
+    masks and boxes must agree (the port is bit-exact under stalls), else RuntimeError."""
+    from rtl_bridge.detector import RtlDetector
+
+    frames = _frames(h, w, n + 1)
+    runs = {"latency1": {"mem_latency": 1}, "latency": {"mem_latency": latency},
+            "stall": {"mem_latency": latency, "mem_stall": stall, "mem_seed": 1}}
+    cycles: dict[str, list[int]] = {}
+    results: dict[str, list] = {}
+    waits = {}
+    for key, kw in runs.items():
+        det = RtlDetector(**kw)
+        try:
+            det.process(frames[0], None)
+            cycles[key], results[key], st = [], [], []
+            for g in frames[1:]:
+                d = det.process(g, MOTION)
+                cycles[key].append(d.stats.cycles)
+                results[key].append((d.mask.tobytes(), d.boxes))
+                st.append(det.mem_stats())
+            waits[key] = {k: int(sum(s[k] for s in st)) for k in ("ar_stall_cycles", "r_withheld_cycles",
+                                                                  "w_stall_cycles")}
+        finally:
+            det.close()
+    if not results["latency1"] == results["latency"] == results["stall"]:
+        raise RuntimeError("rtl bench: the memory model's latency or stalls changed the results")
+    cpp = {k: float(np.mean(v)) / (w * h) for k, v in cycles.items()}
+    return {"mem_latency": latency, "mem_stall": stall, "frames": n,
+            "cycles_per_pixel_latency1": cpp["latency1"], "cycles_per_pixel_latency": cpp["latency"],
+            "cycles_per_pixel_stall": cpp["stall"], "stall_ratio": cpp["stall"] / cpp["latency"],
+            "stall_waits": waits["stall"]}
+
+
 def measured_fmax_mhz(path: Path = SYNTH_REPORT, width: int = 640, height: int = 480) -> float | None:
     """The median place-and-route Fmax of the ``width`` x ``height`` core from a ``uavtb synth --pnr`` report, or
     None when there is none (or it describes another frame size)."""
@@ -108,12 +148,13 @@ def measured_fmax_mhz(path: Path = SYNTH_REPORT, width: int = 640, height: int =
 
 
 def run_benchmarks(quick: bool) -> dict:
-    return report(_measure(480, 640, 5 if quick else 20), _measure(720, 1280, 2 if quick else 5))
+    return report(_measure(480, 640, 5 if quick else 20), _measure(720, 1280, 2 if quick else 5),
+                  _measure_memory(480, 640, 2 if quick else 5))
 
 
-def report(vga: dict, hd: dict) -> dict:
+def report(vga: dict, hd: dict, mem: dict | None = None) -> dict:
     """{"json": {"rtl": {...}}, "table": markdown} from the ``_measure`` results of the 640x480 (``vga``) and the
-    1280x720 (``hd``) core."""
+    1280x720 (``hd``) core, and the ``_measure_memory`` result (``mem``, 640x480; None: no memory-port rows)."""
     j = {"rtl": {
         "cycles_per_pixel": vga["cycles_per_pixel"],
         "fps_640x480": vga["fps"],
@@ -154,6 +195,19 @@ def report(vga: dict, hd: dict) -> dict:
         f"| simulated cycles per CPU second of the simulating thread | {r['sim_cycles_per_cpu_s'] / 1e6:.2f} M | "
         f"{hd['sim_cycles_per_cpu_s'] / 1e6:.2f} M |",
     ])
+    if mem is not None:
+        j["rtl"].update({"mem_latency": mem["mem_latency"], "mem_stall": mem["mem_stall"],
+                         "mem_cycles_per_pixel_latency1": mem["cycles_per_pixel_latency1"],
+                         "mem_cycles_per_pixel_no_stall": mem["cycles_per_pixel_latency"],
+                         "mem_cycles_per_pixel_stall": mem["cycles_per_pixel_stall"],
+                         "mem_stall_ratio": mem["stall_ratio"]})
+        lat, p = mem["mem_latency"], mem["mem_stall"]
+        table += "\n" + "\n".join([
+            f"| memory port: clocks per pixel, read latency 1, no stalls | {mem['cycles_per_pixel_latency1']:.4f} | |",
+            f"| memory port: clocks per pixel, read latency {lat}, no stalls | {mem['cycles_per_pixel_latency']:.4f} | |",
+            f"| memory port: clocks per pixel, read latency {lat}, stalls p = {p:g} per cycle and channel (ratio to "
+            f"no stalls) | {mem['cycles_per_pixel_stall']:.4f} ({mem['stall_ratio']:.3f}x) | |",
+        ])
     return {"json": j, "table": table}
 
 

@@ -65,7 +65,9 @@ _DEFINE_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_$]*(=[^\s+]+)?")
 @dataclass(frozen=True)
 class CoreConfig:
     """Compile-time parameters of the core: frame width and height (pixels, 4..1280 × 4..720), K Gaussians (1..8),
-    median window (odd), label and edge-list address bits of the boundary finder, tracing compiled in (``trace``,
+    median window (odd), label and edge-list address bits of the boundary finder, the memory port's queue depths
+    (``read_queue_bits``: 2^bits reads in flight, 1..10; ``write_queue_bits``: 2^bits writes in flight, 1..12;
+    rtl/README.md, "Memory port"), tracing compiled in (``trace``,
     in ``trace_format`` "vcd" or "fst": Verilator's ``--trace`` or ``--trace-fst``), and Verilog ``defines``
     (``NAME`` or ``NAME=VALUE``, passed as ``+define+``; e.g. ``UAVTB_FAULT_MEAN_TRUNCATE``, the deliberate
     rounding fault of bg_mean_calculator.v). Every field enters the cache key."""
@@ -76,6 +78,8 @@ class CoreConfig:
     median_window: int = 5
     label_bits: int = 12
     edge_bits: int = 12
+    read_queue_bits: int = 5
+    write_queue_bits: int = 7
     trace: bool = False
     trace_format: str = "vcd"
     defines: tuple[str, ...] = ()
@@ -94,6 +98,8 @@ class CoreConfig:
             (self.median_window >= 3 and self.median_window % 2 == 1 and self.median_window <= 31,
              "median_window odd in 3..31"),
             (4 <= self.label_bits <= 20 and 4 <= self.edge_bits <= 20, "label_bits, edge_bits in 4..20"),
+            (1 <= self.read_queue_bits <= 10, "read_queue_bits in 1..10"),
+            (1 <= self.write_queue_bits <= 12, "write_queue_bits in 1..12"),
         ]
         for ok, expected in checks:
             if not ok:
@@ -106,7 +112,8 @@ class CoreConfig:
 
     def verilog_params(self) -> list[str]:
         return [f"-GW={self.width}", f"-GH={self.height}", f"-GK={self.k}", f"-GN={self.median_window}",
-                f"-GLB={self.label_bits}", f"-GEB={self.edge_bits}"]
+                f"-GLB={self.label_bits}", f"-GEB={self.edge_bits}", f"-GRQB={self.read_queue_bits}",
+                f"-GWQB={self.write_queue_bits}"]
 
 
 def default_table_bits(width: int, height: int) -> int:

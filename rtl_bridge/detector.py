@@ -20,6 +20,22 @@ from detector.params import GmmParams
 from detector.types import Box, CameraFrame, Detections, DetectorStats, FrameMotion
 from rtl_bridge.build import CoreConfig, default_table_bits, load
 
+MAX_MEM_LATENCY = 4096
+MAX_MEM_STALL = 0.95
+
+
+def check_memory_model(who: str, mem_latency, mem_stall, mem_seed) -> None:
+    """One clear error per bad memory-model setting: the parameter, the expected range, what was found."""
+    if isinstance(mem_latency, bool) or not isinstance(mem_latency, (int, np.integer)) or \
+            not 1 <= mem_latency <= MAX_MEM_LATENCY:
+        raise ValueError(f"{who}: expected mem_latency an integer in 1..{MAX_MEM_LATENCY} cycles, found "
+                         f"{mem_latency!r}")
+    if isinstance(mem_stall, bool) or not isinstance(mem_stall, (int, float, np.integer, np.floating)) or \
+            not 0.0 <= float(mem_stall) <= MAX_MEM_STALL:
+        raise ValueError(f"{who}: expected mem_stall a probability in [0, {MAX_MEM_STALL}], found {mem_stall!r}")
+    if isinstance(mem_seed, bool) or not isinstance(mem_seed, (int, np.integer)) or not 0 <= mem_seed < 2**32:
+        raise ValueError(f"{who}: expected mem_seed an integer in 0..2^32-1, found {mem_seed!r}")
+
 
 class RtlCore:
     """One verilated core instance (one VerilatedContext + model + external memory), for frames of (H, W).
@@ -28,13 +44,22 @@ class RtlCore:
     last frame wrote to the external memory. ``close()`` calls the model's final(); the object is also a context
     manager. ``power_up_seed``: 0 = the core's registers and memories and the external memory start at zero;
     otherwise at pseudo-random values from this seed (then the harness's reset), as hardware without initialisation.
+    The external memory behind the core's valid/ready port (rtl/README.md, "Memory port"): ``mem_latency`` read
+    latency in cycles (1..4096; 1 = a synchronous SRAM), ``mem_stall`` the probability per cycle of each stall
+    (read request not accepted, read response withheld, write not accepted; 0..0.95), ``mem_seed`` the stalls'
+    seed (reproducible). ``mem_stats()``: the last frame's memory traffic counters.
     """
 
-    def __init__(self, cfg: CoreConfig, regs: CoreRegisters, power_up_seed: int = 0):
+    def __init__(self, cfg: CoreConfig, regs: CoreRegisters, power_up_seed: int = 0, mem_latency: int = 1,
+                 mem_stall: float = 0.0, mem_seed: int = 1):
+        check_memory_model("RtlCore", mem_latency, mem_stall, mem_seed)
         self.cfg = cfg
         self.regs = regs
+        self.mem_latency = int(mem_latency)
+        self.mem_stall = float(mem_stall)
         mod = load(cfg)
-        self._h = mod.Harness(int(power_up_seed) & 0xFFFFFFFF)
+        self._h = mod.Harness(int(power_up_seed) & 0xFFFFFFFF, self.mem_latency, self.mem_stall,
+                              int(mem_seed) & 0xFFFFFFFF)
         self._h.configure(regs.alpha_w_q15, regs.w0_q15, regs.s0_q4, regs.min_var_q4, regs.d2_q4, regs.t_q8,
                           regs.min_area_px)
         self.n_labels_last = 0
@@ -46,7 +71,11 @@ class RtlCore:
         if not 0.0 <= input_gap_rate < 1.0:
             raise ValueError(f"RtlCore.run: expected input_gap_rate in [0, 1), found {input_gap_rate}")
         permille = int(round(input_gap_rate * 1000))
-        max_cycles = int((64 * self.cfg.width * self.cfg.height + 10_000_000) / (1.0 - input_gap_rate))
+        # a bound that only a hung core reaches: the frame's clocks stretched by the input gaps, the stalls (each
+        # of three channels) and a read latency beyond what the read queue covers at one pixel per clock
+        slow = max(1.0, (self.mem_latency + 8) / (1 << self.cfg.read_queue_bits))
+        max_cycles = int((64 * self.cfg.width * self.cfg.height * slow + 10_000_000)
+                         / ((1.0 - input_gap_rate) * (1.0 - self.mem_stall) ** 3))
         mask, boxes, cycles, proto_err, overflow, n_labels = self._h.run_frame(
             np.ascontiguousarray(gray, dtype=np.uint8), int(fr.dx_q8), int(fr.dy_q8), bool(fr.bypass),
             bool(fr.init), max_cycles, permille, int(gap_seed) & 0xFFFFFFFF)
@@ -60,6 +89,12 @@ class RtlCore:
         out = [Box(int(b[0]), int(b[1]), int(b[2]), int(b[3]), int(b[4])) for b in boxes]
         out.sort(key=lambda b: (b.y0, b.x0, b.y1, b.x1, b.area_px))
         return mask.astype(bool), tuple(out), int(cycles)
+
+    def mem_stats(self) -> dict:
+        """The last frame's memory traffic: reads, writes, the cycles the core waited on each channel
+        (ar_stall_cycles, w_stall_cycles, r_withheld_cycles), peak read-queue level, write credits and reads in
+        flight, and the model's latency and stall probability."""
+        return dict(self._h.mem_stats())
 
     def model(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(w Q1.15, m Q8.8, s² Q12.4), each (H, W, K) uint16: the words the last frame wrote to the external
@@ -100,14 +135,18 @@ class RtlDetector:
     ``trace_frames``: frame numbers (0 = first after reset) to record to ``trace_dir`` as VCD, or FST with
     ``trace_format="fst"`` (this selects a separate cached build with tracing compiled in). ``defines``: Verilog
     defines of the build (rtl_bridge.build.CoreConfig.defines, e.g. a deliberate fault; a separate cached build). ``input_gap_rate``: share of cycles on which the harness holds
-    pix_valid low (exercises the handshake; the results do not change, the cycle count does).
+    pix_valid low (exercises the handshake; the results do not change, the cycle count does). ``mem_latency``,
+    ``mem_stall``, ``mem_seed``: the external memory model behind the core's memory port (as RtlCore; the results
+    do not change, the cycle count does); ``read_queue_bits``/``write_queue_bits``: the port's queue depths
+    (rtl_bridge.build.CoreConfig; a separate cached build when not the defaults).
     ``process(frame, motion)`` → Detections (mask (H, W) bool, sorted boxes, stats.cycles = clocks of the frame).
     """
 
     def __init__(self, params: GmmParams | None = None, *, mode: str = "interpolate", label_bits: int | None = None,
                  edge_bits: int | None = None, trace_frames: tuple[int, ...] | list[int] = (),
                  trace_dir: str | Path | None = None, trace_format: str = "vcd", defines: tuple[str, ...] = (),
-                 input_gap_rate: float = 0.0, name: str | None = None, **param_kwargs):
+                 input_gap_rate: float = 0.0, mem_latency: int = 1, mem_stall: float = 0.0, mem_seed: int = 1,
+                 read_queue_bits: int = 5, write_queue_bits: int = 7, name: str | None = None, **param_kwargs):
         if params is not None and param_kwargs:
             raise ValueError(f"RtlDetector: expected params or keyword parameters, found both ({sorted(param_kwargs)})")
         self.params = params if params is not None else GmmParams.from_kwargs(**param_kwargs)
@@ -124,7 +163,11 @@ class RtlDetector:
         self.trace_dir = Path(trace_dir) if trace_dir is not None else Path("results") / "rtl_traces"
         self.trace_format = trace_format
         self.defines = tuple(defines)
-        CoreConfig(4, 4, trace=bool(self.trace_frames), trace_format=trace_format, defines=self.defines)  # checks
+        CoreConfig(4, 4, trace=bool(self.trace_frames), trace_format=trace_format, defines=self.defines,
+                   read_queue_bits=read_queue_bits, write_queue_bits=write_queue_bits)  # checks
+        check_memory_model("RtlDetector", mem_latency, mem_stall, mem_seed)
+        self.mem_latency, self.mem_stall, self.mem_seed = int(mem_latency), float(mem_stall), int(mem_seed)
+        self.read_queue_bits, self.write_queue_bits = read_queue_bits, write_queue_bits
         self._core: RtlCore | None = None
         self._shape: tuple[int, int] | None = None
         self._frame_no = 0
@@ -145,8 +188,10 @@ class RtlDetector:
             cfg = CoreConfig(width=w, height=h, k=self.params.k, median_window=self.params.median_window,
                              label_bits=self.label_bits or tb, edge_bits=self.edge_bits or tb,
                              trace=bool(self.trace_frames), trace_format=self.trace_format,
-                             defines=self.defines)
-            self._core = RtlCore(cfg, self.regs)
+                             defines=self.defines, read_queue_bits=self.read_queue_bits,
+                             write_queue_bits=self.write_queue_bits)
+            self._core = RtlCore(cfg, self.regs, mem_latency=self.mem_latency, mem_stall=self.mem_stall,
+                                 mem_seed=self.mem_seed)
             self._shape = shape
         return self._core
 
@@ -178,6 +223,12 @@ class RtlDetector:
             self._core.close()
             self._core = None
             self._shape = None
+
+    def mem_stats(self) -> dict:
+        """The last frame's memory traffic counters (RtlCore.mem_stats)."""
+        if self._core is None:
+            raise ValueError(f"{self.name}: expected memory statistics, found none (no frame processed)")
+        return self._core.mem_stats()
 
     def model(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The core's GMM state after the last frame, read from the external memory model: (w, m, s²), each

@@ -29,3 +29,21 @@ def test_measure_and_report_on_a_small_core():
                 "simulated cycles/s", "simulated cycles per CPU second"):
         assert row in table, row
     assert "nan" not in table.lower()
+
+
+def test_memory_port_rows_on_a_small_core():
+    """The memory-port measurement: stalls cost clocks (ratio > 1), latency alone costs a few clocks per frame,
+    and the table prints the three figures with the ratio."""
+    from rtl_bridge.bench import _measure, _measure_memory, report
+
+    mem = _measure_memory(48, 64, 2, latency=8, stall=0.1)
+    assert mem["cycles_per_pixel_latency1"] < mem["cycles_per_pixel_latency"] < mem["cycles_per_pixel_stall"]
+    assert mem["stall_ratio"] == mem["cycles_per_pixel_stall"] / mem["cycles_per_pixel_latency"] > 1.0
+    # the latency is paid once per frame (7 clocks more at latency 8), not per pixel
+    assert (mem["cycles_per_pixel_latency"] - mem["cycles_per_pixel_latency1"]) * 48 * 64 == pytest.approx(7)
+    assert min(mem["stall_waits"].values()) > 0, mem["stall_waits"]
+    m = _measure(48, 64, 1)
+    out = report(m, m, mem)
+    assert out["json"]["rtl"]["mem_stall_ratio"] == mem["stall_ratio"]
+    assert "read latency 8, stalls p = 0.1 per cycle and channel" in out["table"]
+    assert f"({mem['stall_ratio']:.3f}x)" in out["table"]

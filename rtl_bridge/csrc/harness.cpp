@@ -2,13 +2,19 @@
 //
 // One VerilatedContext and one model per Harness object (no globals). Inputs are changed while the clock is low,
 // half a period away from the rising edge. The whole frame loop (pixel stream, external GMM memory, mask and box
-// collection) runs here, in C++. The external memory is modelled as a synchronous SRAM with one read and one write
-// port and a read latency of one cycle (mem_rd_data is driven in the cycle after mem_rd_en), two banks of W*H words
-// of 48*K bits. Tracing is compiled in only when UAVTB_TRACE is defined (a separate cached build): VCD, or FST when
+// collection) runs here, in C++. The external memory (two banks of W*H words of 48*K bits) sits behind the core's
+// valid/ready memory port (read request AR, read data R, write W; rtl/cmc_gmm_memory_controller.v): a pipelined
+// memory with a configurable read latency (the word of a request accepted at rising edge n is offered from the
+// cycle after edge n + latency - 1 on, so latency 1 = a synchronous SRAM) and random stalls (with probability p per
+// cycle each: ar_ready low, the response withheld, w_ready low; a seeded xorshift generator, so a run is
+// reproducible). Defaults: latency 1, no stalls. A protocol monitor checks the core's side of the handshakes
+// (valid held with stable address and data until accepted, nothing outstanding at frame_done). Tracing is compiled in only when UAVTB_TRACE is defined (a separate cached build): VCD, or FST when
 // UAVTB_TRACE_FST is defined too (verilator --trace-fst).
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 
+#include <algorithm>
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <stdexcept>
@@ -42,6 +48,17 @@ constexpr int kK = UAVTB_K;
 constexpr int kPixW = UAVTB_PIXW;
 constexpr int kWordBits = 48 * kK;
 constexpr int kWords = (kWordBits + 31) / 32;
+constexpr int kMaxLatency = 4096;
+constexpr double kMaxStall = 0.95;
+// read responses in flight in the memory model (the core bounds them by its read queue, 2^RQB <= 1024)
+constexpr size_t kRespRing = 8192;
+
+uint32_t xorshift(uint32_t& r) {
+    r ^= r << 13;
+    r ^= r >> 17;
+    r ^= r << 5;
+    return r;
+}
 
 // ---- port access for any Verilator port type (CData/SData/IData/QData/VlWide) ----
 template <typename T>
@@ -70,7 +87,21 @@ public:
     // power_up_seed: 0 = every register and memory of the core starts at zero; otherwise they start at pseudo-random
     // values from this seed (the core is verilated with --x-initial unique), as on an FPGA or ASIC without
     // initialisation, before the reset below.
-    explicit Harness(uint32_t power_up_seed = 0) : ctx_(std::make_unique<VerilatedContext>()) {
+    // mem_latency: read latency in cycles (1..kMaxLatency); mem_stall: probability per cycle of each stall
+    // (0..kMaxStall); mem_seed: seed of the stalls' generator.
+    explicit Harness(uint32_t power_up_seed = 0, int mem_latency = 1, double mem_stall = 0.0, uint32_t mem_seed = 1)
+        : ctx_(std::make_unique<VerilatedContext>()) {
+        if (mem_latency < 1 || mem_latency > kMaxLatency)
+            throw std::invalid_argument("Harness: expected mem_latency in 1.." + std::to_string(kMaxLatency) +
+                                        " cycles, found " + std::to_string(mem_latency));
+        if (!(mem_stall >= 0.0 && mem_stall <= kMaxStall))
+            throw std::invalid_argument("Harness: expected mem_stall in [0, " + std::to_string(kMaxStall) +
+                                        "], found " + std::to_string(mem_stall));
+        mem_latency_ = mem_latency;
+        stall_thr_ = static_cast<uint32_t>(mem_stall * 4294967296.0 > 4294967295.0 ? 4294967295.0
+                                                                                    : mem_stall * 4294967296.0);
+        mem_rng_ = mem_seed | 1u;
+        resp_.resize(kRespRing);
         ctx_->debug(0);
         if (power_up_seed != 0) {
             ctx_->randReset(2);
@@ -95,10 +126,12 @@ public:
             if (kWordBits % 32)
                 for (size_t i = kWords - 1; i < mem_.size(); i += kWords) v_mask(mem_[i]);
         }
-        pending_.assign(kWords, 0u);
         top_->clk = 0;
         top_->rst = 1;
         top_->pix_valid = 0;
+        top_->mem_ar_ready = 0;
+        top_->mem_r_valid = 0;
+        top_->mem_w_ready = 0;
         top_->eval();
         for (int i = 0; i < 4; ++i) tick();
         top_->rst = 0;
@@ -152,15 +185,15 @@ public:
             uint32_t wr[kWords];
             uint32_t rng = gap_seed | 1u;
             const uint32_t bank_mask = (1u << kPixW) - 1u;
+            stats_ = MemStats{};
+            // the core's side of the handshakes in the previous cycle (the monitor's state)
+            bool ar_wait = false, w_wait = false;
+            uint32_t ar_wait_addr = 0, w_wait_addr = 0;
+            uint32_t w_wait_data[kWords] = {};
             while (!done && cycles < max_cycles) {
                 // clock low: drive the inputs for the next rising edge
                 bool gap = false;
-                if (gap_permille > 0) {
-                    rng ^= rng << 13;
-                    rng ^= rng >> 17;
-                    rng ^= rng << 5;
-                    gap = static_cast<int>(rng % 1000u) < gap_permille;
-                }
+                if (gap_permille > 0) gap = static_cast<int>(xorshift(rng) % 1000u) < gap_permille;
                 const bool valid = idx < n_px && !gap;
                 top_->pix_valid = valid;
                 if (valid) {
@@ -172,16 +205,50 @@ public:
                     top_->pix_sof = 0;
                     top_->pix_eol = 0;
                 }
-                set_port(top_->mem_rd_data, pending_.data());
+                // the memory's side: stalls, then the oldest response once its latency has passed
+                bool ar_rdy = true, w_rdy = true, r_hold = false;
+                if (stall_thr_ != 0) {
+                    ar_rdy = xorshift(mem_rng_) >= stall_thr_;
+                    r_hold = xorshift(mem_rng_) < stall_thr_;
+                    w_rdy = xorshift(mem_rng_) >= stall_thr_;
+                }
+                const bool r_due = resp_n_ > 0 && resp_[resp_head_].due <= cycles;
+                const bool r_valid = r_due && !r_hold;
+                top_->mem_ar_ready = ar_rdy;
+                top_->mem_w_ready = w_rdy;
+                top_->mem_r_valid = r_valid;
+                if (r_valid) set_port(top_->mem_r_data, resp_[resp_head_].data.data());
                 top_->eval();
                 if (cycles > 0) dump();
                 const bool accept = valid && top_->pix_ready;
+                const bool ar_valid = top_->mem_ar_valid, w_valid = top_->mem_w_valid;
+                const uint32_t ar_addr = top_->mem_ar_addr, w_addr = top_->mem_w_addr;
+                if (w_valid) get_port(top_->mem_w_data, wr);
+                // monitor: a valid not yet accepted stays, with the same address and data
+                if (ar_wait && (!ar_valid || ar_addr != ar_wait_addr))
+                    throw_later("memory port: a read request was withdrawn or changed before it was accepted");
+                if (w_wait && (!w_valid || w_addr != w_wait_addr ||
+                               !std::equal(wr, wr + kWords, w_wait_data)))
+                    throw_later("memory port: a write was withdrawn or changed before it was accepted");
+                const bool ar_fire = ar_valid && ar_rdy;
+                const bool w_fire = w_valid && w_rdy;
+                const bool r_fire = r_valid && top_->mem_r_ready;
+                ar_wait = ar_valid && !ar_rdy;
+                ar_wait_addr = ar_addr;
+                w_wait = w_valid && !w_rdy;
+                w_wait_addr = w_addr;
+                if (w_wait) std::copy(wr, wr + kWords, w_wait_data);
+                stats_.ar_stall += ar_wait;
+                stats_.w_stall += w_wait;
+                stats_.r_withheld += r_due && r_hold;
+                stats_.r_backpressure += r_valid && !top_->mem_r_ready;
+                stats_.rq_level_max = std::max<int64_t>(stats_.rq_level_max, top_->mem_rq_level);
+                stats_.wr_credits_max = std::max<int64_t>(stats_.wr_credits_max, top_->mem_wr_credits);
                 // rising edge
                 top_->clk = 1;
                 top_->eval();
                 ctx_->timeInc(1);
                 dump();
-                ++cycles;
                 if (accept) {
                     ++idx;
                     if (++col == kW) {
@@ -189,17 +256,27 @@ public:
                         ++row;
                     }
                 }
-                if (top_->mem_wr_en) {
-                    const uint32_t a = top_->mem_wr_addr;
-                    last_wr_bank_ = static_cast<int>((a >> kPixW) & 1u);
-                    get_port(top_->mem_wr_data, wr);
-                    uint32_t* dst = word_ptr(a, bank_mask);
+                if (r_fire) {
+                    resp_head_ = (resp_head_ + 1) % kRespRing;
+                    --resp_n_;
+                }
+                if (ar_fire) {
+                    if (resp_n_ == kRespRing) throw_later("memory model: more than 8192 reads in flight");
+                    Resp& q = resp_[(resp_head_ + resp_n_) % kRespRing];
+                    const uint32_t* src = word_ptr(ar_addr, bank_mask);
+                    std::copy(src, src + kWords, q.data.begin());
+                    q.due = cycles + mem_latency_;
+                    ++resp_n_;
+                    ++stats_.reads;
+                    stats_.reads_in_flight_max = std::max<int64_t>(stats_.reads_in_flight_max, resp_n_);
+                }
+                if (w_fire) {
+                    last_wr_bank_ = static_cast<int>((w_addr >> kPixW) & 1u);
+                    uint32_t* dst = word_ptr(w_addr, bank_mask);
                     for (int i = 0; i < kWords; ++i) dst[i] = wr[i];
+                    ++stats_.writes;
                 }
-                if (top_->mem_rd_en) {
-                    const uint32_t* src = word_ptr(top_->mem_rd_addr, bank_mask);
-                    for (int i = 0; i < kWords; ++i) pending_[i] = src[i];
-                }
+                ++cycles;
                 if (top_->mask_valid) {
                     if (mask_n < n_px) mk[mask_n] = top_->mask_bit;
                     ++mask_n;
@@ -215,14 +292,24 @@ public:
                 // falling edge: evaluated together with the next cycle's inputs (one eval per half period)
                 top_->clk = 0;
                 ctx_->timeInc(1);
+                if (!error_.empty()) break;
             }
             top_->eval();
             dump();
             // one more clock: the core leaves its running state on the cycle after frame_done
             top_->pix_valid = 0;
             top_->pix_sof = 0;
+            top_->mem_ar_ready = 0;
+            top_->mem_r_valid = 0;
+            top_->mem_w_ready = 0;
             top_->eval();
-            if (done) {
+            if (done && error_.empty()) {
+                // frame_done promises that every read has returned and every write was accepted
+                if (resp_n_ != 0 || top_->mem_ar_valid || top_->mem_w_valid)
+                    throw_later("memory port: frame_done with memory traffic outstanding (" +
+                                std::to_string(resp_n_) + " reads in flight, read request " +
+                                std::to_string(static_cast<int>(top_->mem_ar_valid)) + ", write " +
+                                std::to_string(static_cast<int>(top_->mem_w_valid)) + ")");
                 top_->clk = 1;
                 top_->eval();
                 ctx_->timeInc(1);
@@ -233,6 +320,11 @@ public:
                 ctx_->timeInc(1);
                 dump();
             }
+        }
+        if (!error_.empty()) {
+            const std::string e = error_;
+            error_.clear();
+            throw std::runtime_error("run_frame: " + e);
         }
         eol_fault_row_ = -1;
         if (!done)
@@ -247,6 +339,23 @@ public:
         for (size_t i = 0; i < boxes.size(); ++i) out.mutable_data()[i] = boxes[i];
         return py::make_tuple(mask, out, cycles, static_cast<bool>(top_->proto_err),
                               static_cast<bool>(top_->overflow), static_cast<int>(top_->n_labels));
+    }
+
+    // Counters of the last frame's memory traffic: transfers, stall cycles seen by the core, peak occupancies.
+    py::dict mem_stats() const {
+        py::dict d;
+        d["reads"] = stats_.reads;
+        d["writes"] = stats_.writes;
+        d["ar_stall_cycles"] = stats_.ar_stall;
+        d["w_stall_cycles"] = stats_.w_stall;
+        d["r_withheld_cycles"] = stats_.r_withheld;
+        d["r_backpressure_cycles"] = stats_.r_backpressure;
+        d["read_queue_max"] = stats_.rq_level_max;
+        d["write_credits_max"] = stats_.wr_credits_max;
+        d["reads_in_flight_max"] = stats_.reads_in_flight_max;
+        d["latency"] = mem_latency_;
+        d["stall"] = static_cast<double>(stall_thr_) / 4294967296.0;
+        return d;
     }
 
     // The next frame only: move the end-of-line flag of row `row` one pixel early (exercises proto_err).
@@ -321,6 +430,10 @@ private:
         top_->eval();
         ctx_->timeInc(1);
     }
+    // errors found with the GIL released are raised after the loop
+    void throw_later(const std::string& what) {
+        if (error_.empty()) error_ = what;
+    }
     static void v_mask(uint32_t& v) { v &= (1u << (kWordBits % 32)) - 1u; }
     void dump() {
 #ifdef UAVTB_TRACE
@@ -339,8 +452,23 @@ private:
 #ifdef UAVTB_TRACE
     std::unique_ptr<TraceFile> tfp_;
 #endif
+    struct Resp {
+        int64_t due = 0;
+        std::array<uint32_t, kWords> data{};
+    };
+    struct MemStats {
+        int64_t reads = 0, writes = 0, ar_stall = 0, w_stall = 0, r_withheld = 0, r_backpressure = 0;
+        int64_t rq_level_max = 0, wr_credits_max = 0, reads_in_flight_max = 0;
+    };
     std::vector<uint32_t> mem_;
-    std::vector<uint32_t> pending_;
+    std::vector<Resp> resp_;
+    size_t resp_head_ = 0;
+    size_t resp_n_ = 0;
+    int mem_latency_ = 1;
+    uint32_t stall_thr_ = 0;
+    uint32_t mem_rng_ = 1;
+    MemStats stats_;
+    std::string error_;
     int64_t total_cycles_ = 0;
     int64_t eol_fault_row_ = -1;
     int last_wr_bank_ = -1;
@@ -354,7 +482,9 @@ PYBIND11_MODULE(UAVTB_MODNAME, m) {
     m.attr("H") = kH;
     m.attr("K") = kK;
     py::class_<Harness>(m, "Harness")
-        .def(py::init<uint32_t>(), py::arg("power_up_seed") = 0u)
+        .def(py::init<uint32_t, int, double, uint32_t>(), py::arg("power_up_seed") = 0u, py::arg("mem_latency") = 1,
+             py::arg("mem_stall") = 0.0, py::arg("mem_seed") = 1u)
+        .def("mem_stats", &Harness::mem_stats)
         .def("configure", &Harness::configure)
         .def("run_frame", &Harness::run_frame)
         .def("set_eol_fault", &Harness::set_eol_fault)

@@ -22,7 +22,7 @@ module cmc_interpolator #(
     input  wire            t_inrange,
     input  wire [7:0]      t_px,
     input  wire [7:0]      t_plb,
-    input  wire [48*K-1:0] mem_rd_data,
+    input  wire [48*K-1:0] t_word,     // the model word read for this position (used when t_inrange)
     output reg             m_valid,
     output reg  [15:0]     m_c,
     output reg  [15:0]     m_r,
@@ -53,7 +53,7 @@ module cmc_interpolator #(
             s_c        <= t_c;
             s_r        <= t_r;
             s_plb      <= t_plb;
-            s_cur      <= t_inrange ? mem_rd_data : fill_word;
+            s_cur      <= t_inrange ? t_word : fill_word;
         end
     end
 

@@ -1,11 +1,13 @@
 // Moving object detector core (Cho et al. 2018, Fig. 5): camera motion compensator (decomposition unit, GMM
 // memory controller, interpolator), GMM based background generator, object finder. One pixel per clock in steady
-// state; the GMM state (K x 48 bits per pixel, two banks) lives in external memory behind the mem_* port.
+// state; the GMM state (K x 48 bits per pixel, two banks) lives in external memory behind the mem_* port
+// (valid/ready channels: read request AR, read data R, write W; see cmc_gmm_memory_controller.v).
 //
 // Protocol: the static configuration (cfg_*) is held stable. For each frame the driver sets frm_* and offers the
 // pixels in raster order on pix_* (valid/ready; pix_sof on the first pixel, pix_eol on the last of each row).
 // The core latches frm_* when it sees pix_valid && pix_sof while idle, streams the mask (mask_valid/mask_bit, raster
-// order), emits one box_valid pulse per object, and pulses frame_done (with status: proto_err, overflow) at the end.
+// order), emits one box_valid pulse per object, and pulses frame_done (with status: proto_err, overflow) at the end,
+// once the memory has accepted every write of the frame (the next frame reads that bank).
 module uavmod_core #(
     parameter W  = 64,
     parameter H  = 48,
@@ -13,6 +15,8 @@ module uavmod_core #(
     parameter N  = 5,      // median window
     parameter LB = 12,     // label bits of the boundary finder
     parameter EB = 12,     // edge-list bits of the boundary finder
+    parameter RQB = 5,     // memory port: read queue depth 2^RQB (reads in flight at one pixel per clock)
+    parameter WQB = 7,     // memory port: write queue depth and write credits 2^WQB
     parameter PIXW = $clog2(W * H)   // derived: pixel index bits of one memory bank (do not override)
 ) (
     input  wire               clk,
@@ -33,12 +37,18 @@ module uavmod_core #(
     input  wire [7:0]         pix_data,
     input  wire               pix_sof,
     input  wire               pix_eol,
-    output wire               mem_rd_en,
-    output wire [PIXW:0]      mem_rd_addr,
-    input  wire [48*K-1:0]    mem_rd_data,
-    output wire               mem_wr_en,
-    output wire [PIXW:0]      mem_wr_addr,
-    output wire [48*K-1:0]    mem_wr_data,
+    output wire               mem_ar_valid,
+    input  wire               mem_ar_ready,
+    output wire [PIXW:0]      mem_ar_addr,
+    input  wire               mem_r_valid,
+    output wire               mem_r_ready,
+    input  wire [48*K-1:0]    mem_r_data,
+    output wire               mem_w_valid,
+    input  wire               mem_w_ready,
+    output wire [PIXW:0]      mem_w_addr,
+    output wire [48*K-1:0]    mem_w_data,
+    output wire [RQB:0]       mem_rq_level,   // status: scan positions waiting for their read data
+    output wire [WQB:0]       mem_wr_credits, // status: writes in flight (issued, not yet accepted)
     output wire               mask_valid,
     output wire               mask_bit,
     output wire               box_valid,
@@ -56,6 +66,8 @@ module uavmod_core #(
     localparam HALF = N / 2;
     localparam PX = HALF;
     localparam PY = HALF;
+
+    wire of_done;
 
     // ---- per-frame registers and the decomposition unit ----
     reg               running;
@@ -115,16 +127,21 @@ module uavmod_core #(
     wire            t_valid, t_inrange;
     wire [15:0]     t_c, t_r;
     wire [7:0]      t_px, t_plb;
+    wire [48*K-1:0] t_word;
     wire            scan_done;
     wire            g_wr_en;
     wire [48*K-1:0] g_wr_data;
-    cmc_gmm_memory_controller #(.W(W), .H(H), .K(K), .PX(PX), .PY(PY), .PIXW(PIXW)) u_gmm_memory_controller (
+    wire            wr_idle;
+    cmc_gmm_memory_controller #(.W(W), .H(H), .K(K), .PX(PX), .PY(PY), .PIXW(PIXW), .RQB(RQB), .WQB(WQB))
+    u_gmm_memory_controller (
         .clk(clk), .rst(rst), .start(start_d), .ix(ix), .iy(iy), .init(init_r), .bank(bank),
         .pix_valid(pix_valid), .pix_ready(pix_ready), .pix_data(pix_data), .pix_sof(pix_sof), .pix_eol(pix_eol),
-        .proto_err(proto_err), .mem_rd_en(mem_rd_en), .mem_rd_addr(mem_rd_addr), .t_valid(t_valid), .t_c(t_c),
-        .t_r(t_r), .t_inrange(t_inrange), .t_px(t_px), .t_plb(t_plb), .scan_done(scan_done),
-        .wr_en_in(g_wr_en), .wr_data_in(g_wr_data), .mem_wr_en(mem_wr_en), .mem_wr_addr(mem_wr_addr),
-        .mem_wr_data(mem_wr_data));
+        .proto_err(proto_err), .mem_ar_valid(mem_ar_valid), .mem_ar_ready(mem_ar_ready),
+        .mem_ar_addr(mem_ar_addr), .mem_r_valid(mem_r_valid), .mem_r_ready(mem_r_ready), .mem_r_data(mem_r_data),
+        .t_valid(t_valid), .t_c(t_c), .t_r(t_r), .t_inrange(t_inrange), .t_px(t_px), .t_plb(t_plb),
+        .t_word(t_word), .scan_done(scan_done), .wr_en_in(g_wr_en), .wr_data_in(g_wr_data),
+        .mem_w_valid(mem_w_valid), .mem_w_ready(mem_w_ready), .mem_w_addr(mem_w_addr), .mem_w_data(mem_w_data),
+        .wr_idle(wr_idle), .rq_level(mem_rq_level), .wr_credits(mem_wr_credits));
     wire unused_scan_done = scan_done;
 
     // ---- interpolator ----
@@ -135,7 +152,7 @@ module uavmod_core #(
     cmc_interpolator #(.W(W), .H(H), .K(K)) u_interpolator (
         .clk(clk), .rst(rst), .fx(fx), .fy(fy), .bypass(bypass_r), .w0(cfg_w0), .s0(cfg_s0),
         .t_valid(t_valid), .t_c(t_c), .t_r(t_r), .t_inrange(t_inrange), .t_px(t_px), .t_plb(t_plb),
-        .mem_rd_data(mem_rd_data), .m_valid(m_valid), .m_c(m_c), .m_r(m_r), .m_real(m_real), .m_x(m_x),
+        .t_word(t_word), .m_valid(m_valid), .m_c(m_c), .m_r(m_r), .m_real(m_real), .m_x(m_x),
         .m_model(m_model));
 
     // ---- GMM based background generator ----
@@ -153,6 +170,15 @@ module uavmod_core #(
         .clk(clk), .rst(rst), .start(start_d), .fg_enable(!init_r), .t(cfg_t), .min_area(cfg_min_area),
         .in_valid(b_valid), .in_c(b_c), .in_r(b_r), .in_real(b_real), .in_x(b_x), .in_bg(b_bg),
         .mask_valid(mask_valid), .mask_bit(mask_bit), .box_valid(box_valid), .box_x0(box_x0), .box_y0(box_y0),
-        .box_x1(box_x1), .box_y1(box_y1), .box_area(box_area), .done(frame_done), .overflow(overflow),
+        .box_x1(box_x1), .box_y1(box_y1), .box_area(box_area), .done(of_done), .overflow(overflow),
         .n_labels(n_labels));
+
+    // ---- end of frame: the object finder is done and the memory has accepted every write of the frame ----
+    reg of_done_r;
+    always @(posedge clk) begin
+        if (rst || start) of_done_r <= 1'b0;
+        else if (of_done && !wr_idle) of_done_r <= 1'b1;
+        else if (frame_done) of_done_r <= 1'b0;
+    end
+    assign frame_done = (of_done || of_done_r) && wr_idle;
 endmodule

@@ -119,7 +119,7 @@ async def _interp_run(dut, rng, fx, fy, bypass):
             dut.ip_t_inrange.value = int(inr)
             dut.ip_t_px.value = px
             dut.ip_t_plb.value = pl
-            dut.ip_mem_rd_data.value = word
+            dut.ip_t_word.value = word
             await RisingEdge(dut.clk)
             await FallingEdge(dut.clk)
             if _u(dut.ip_m_valid):

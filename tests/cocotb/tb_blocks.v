@@ -33,7 +33,7 @@ module tb_blocks (
     input  wire         ip_t_inrange,
     input  wire [7:0]   ip_t_px,
     input  wire [7:0]   ip_t_plb,
-    input  wire [47:0]  ip_mem_rd_data,
+    input  wire [47:0]  ip_t_word,
     output wire         ip_m_valid,
     output wire [15:0]  ip_m_c,
     output wire [15:0]  ip_m_r,
@@ -86,7 +86,7 @@ module tb_blocks (
         .out_bit(mv_out_bit));
     cmc_interpolator #(.W(8), .H(6), .K(1)) u_ip (.clk(clk), .rst(rst), .fx(ip_fx), .fy(ip_fy),
         .bypass(ip_bypass), .w0(ip_w0), .s0(ip_s0), .t_valid(ip_t_valid), .t_c(ip_t_c), .t_r(ip_t_r),
-        .t_inrange(ip_t_inrange), .t_px(ip_t_px), .t_plb(ip_t_plb), .mem_rd_data(ip_mem_rd_data),
+        .t_inrange(ip_t_inrange), .t_px(ip_t_px), .t_plb(ip_t_plb), .t_word(ip_t_word),
         .m_valid(ip_m_valid), .m_c(ip_m_c), .m_r(ip_m_r), .m_real(ip_m_real), .m_x(ip_m_x), .m_model(ip_m_model));
     bg_generator #(.K(3)) u_bg (.clk(clk), .rst(rst), .init(bg_init), .aw(bg_aw), .w0(bg_w0), .s0(bg_s0),
         .min_var(bg_min_var), .d2(bg_d2), .in_valid(bg_in_valid), .in_c(bg_in_c), .in_r(bg_in_r),
