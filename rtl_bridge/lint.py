@@ -1,5 +1,5 @@
-"""``python -m rtl_bridge.lint``: ``verilator --lint-only -Wall`` on the core (default parameters and the 640x480
-and 1280x720 configurations); prints what Verilator reports and exits non-zero if it reports anything."""
+"""``python -m rtl_bridge.lint``: ``verilator --lint-only -Wall`` on the core (default parameters, the 640x480
+and 1280x720 configurations, and the small memory-port queues of tests/test_rtl_memory_port.py); prints what Verilator reports and exits non-zero if it reports anything."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import sys
 
 from rtl_bridge.build import RTL_DIR, TOP, _tool_env, rtl_sources
 
-CONFIGS = ([], ["-GW=640", "-GH=480"], ["-GW=1280", "-GH=720"])
+CONFIGS = ([], ["-GW=640", "-GH=480"], ["-GW=1280", "-GH=720"], ["-GRQB=2", "-GWQB=3"])
 
 
 def run_lint() -> str:
