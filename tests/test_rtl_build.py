@@ -18,7 +18,10 @@ def test_broken_source_raises_rtl_build_error(tmp_path: Path):
     rtl = tmp_path / "rtl"
     shutil.copytree(B.RTL_DIR, rtl)
     src = rtl / "cmc_lerp.v"
-    src.write_text(src.read_text().replace("assign y = s[23:8];", "assign y = s[23:8] +;"))
+    text = src.read_text()
+    broken = text.replace("endmodule", "wire +;  // a syntax error\nendmodule", 1)
+    assert broken != text
+    src.write_text(broken)
     with pytest.raises(RtlBuildError) as ei:
         B.build(B.CoreConfig(16, 12), rtl_dir=rtl, cache=tmp_path / "cache")
     assert "cmc_lerp.v" in ei.value.tool_output and "verilator" in str(ei.value)
