@@ -58,7 +58,7 @@ module cmc_interpolator #(
     end
 
     // ---- x stage: the differences S(c-1, r) - S(c, r) registered (w), then the lerps' two clocks (free-running,
-    // the token's side data beside them: wp, then x) ----
+    // the token's side data beside them in delay lines) ----
     reg  [MW-1:0] s_prev;
     reg  [7:0]    xu_prev;
     reg           w_valid;
@@ -90,24 +90,11 @@ module cmc_interpolator #(
                 .y(x_sx[16*j +: 16]));
         end
     endgenerate
-    reg           wp_valid, x_valid;
-    reg  [15:0]   wp_c, wp_r, x_c, x_r;
-    reg  [7:0]    wp_xu, x_xu;
-    always @(posedge clk) begin
-        if (rst) begin
-            wp_valid <= 1'b0;
-            x_valid  <= 1'b0;
-        end else begin
-            wp_valid <= w_valid;
-            x_valid  <= wp_valid;
-        end
-        wp_c  <= w_c;
-        wp_r  <= w_r;
-        wp_xu <= w_xu;
-        x_c   <= wp_c;
-        x_r   <= wp_r;
-        x_xu  <= wp_xu;
-    end
+    wire          x_valid;
+    wire [15:0]   x_c, x_r;
+    wire [7:0]    x_xu;
+    delay_line #(.WIDTH(1), .DEPTH(2), .RESET(1)) u_x_valid (.clk(clk), .rst(rst), .d(w_valid), .q(x_valid));
+    delay_line #(.WIDTH(40), .DEPTH(2)) u_x_side (.clk(clk), .rst(rst), .d({w_c, w_r, w_xu}), .q({x_c, x_r, x_xu}));
 
     // ---- y stage: Sx line buffer (read-first) ----
     reg  [MW-1:0] slb [0:W-1];
@@ -133,7 +120,7 @@ module cmc_interpolator #(
             y_sx <= x_sx;
         end
     end
-    // the line buffer's block RAM output, less Sx(c, r), is registered (z) before the y lerps' two clocks (zp, q)
+    // the line buffer's block RAM output, less Sx(c, r), is registered (z) before the y lerps' two clocks
     reg           z_valid;
     reg  [15:0]   z_c;
     reg  [15:0]   z_r;
@@ -159,24 +146,11 @@ module cmc_interpolator #(
                 .y(my_lerp[16*j +: 16]));
         end
     endgenerate
-    reg           zp_valid, q_valid;
-    reg  [15:0]   zp_c, zp_r, q_c, q_r;
-    reg  [7:0]    zp_xu, q_xu;
-    always @(posedge clk) begin
-        if (rst) begin
-            zp_valid <= 1'b0;
-            q_valid  <= 1'b0;
-        end else begin
-            zp_valid <= z_valid;
-            q_valid  <= zp_valid;
-        end
-        zp_c  <= z_c;
-        zp_r  <= z_r;
-        zp_xu <= z_xu;
-        q_c   <= zp_c;
-        q_r   <= zp_r;
-        q_xu  <= zp_xu;
-    end
+    wire          q_valid;
+    wire [15:0]   q_c, q_r;
+    wire [7:0]    q_xu;
+    delay_line #(.WIDTH(1), .DEPTH(2), .RESET(1)) u_q_valid (.clk(clk), .rst(rst), .d(z_valid), .q(q_valid));
+    delay_line #(.WIDTH(40), .DEPTH(2)) u_q_side (.clk(clk), .rst(rst), .d({z_c, z_r, z_xu}), .q({q_c, q_r, q_xu}));
     always @(posedge clk) begin
         if (rst) m_valid <= 1'b0;
         else m_valid <= q_valid;
