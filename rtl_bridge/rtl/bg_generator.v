@@ -79,10 +79,10 @@ module bg_generator #(
     // ---- dividers (launched from G1) ----
     wire [AQ-1:0] alpha_q;
     recip_divider #(.NUM_W(16), .NUM_SH(15), .DEN_W(16), .Q(AQ)) u_alpha_divider (
-        .clk(clk), .rst(rst), .num_hi(aw[15:0]), .den(g1_wbest), .quo(alpha_q));
+        .clk(clk), .num_hi(aw[15:0]), .den(g1_wbest), .quo(alpha_q));
     wire [NQ-1:0] rcp_q;
     recip_divider #(.NUM_W(1), .NUM_SH(30), .DEN_W(20), .Q(NQ)) u_norm_divider (
-        .clk(clk), .rst(rst), .num_hi(1'b1), .den(g1_sum), .quo(rcp_q));
+        .clk(clk), .num_hi(1'b1), .den(g1_sum), .quo(rcp_q));
     wire alpha_one = (g1_wbest <= aw);          // alpha_k = 1 (eq. 5 clamp), also for w = 0
     wire rcp_sat   = (g1_sum <= 20'd1024);       // 2^30 / sum would not fit 20 bits
     wire [AQ-1:0] alpha_qd = alpha_q;          // both dividers have the same latency

@@ -104,8 +104,8 @@ module tb_blocks (
         .in_valid(bf_in_valid), .in_c(bf_in_c), .in_r(bf_in_r), .in_bit(bf_in_bit), .min_area(bf_min_area),
         .box_valid(bf_box_valid), .box_x0(bf_box_x0), .box_y0(bf_box_y0), .box_x1(bf_box_x1), .box_y1(bf_box_y1),
         .box_area(bf_box_area), .done(bf_done), .overflow(bf_overflow), .n_labels(bf_n_labels));
-    recip_divider #(.NUM_W(16), .NUM_SH(15), .DEN_W(16), .Q(15)) u_dva (.clk(clk), .rst(rst),
-        .num_hi(dva_num_hi), .den(dva_den), .quo(dva_quo));
-    recip_divider #(.NUM_W(1), .NUM_SH(30), .DEN_W(20), .Q(20)) u_dvn (.clk(clk), .rst(rst), .num_hi(1'b1),
-        .den(dvn_den), .quo(dvn_quo));
+    recip_divider #(.NUM_W(16), .NUM_SH(15), .DEN_W(16), .Q(15)) u_dva (.clk(clk), .num_hi(dva_num_hi),
+        .den(dva_den), .quo(dva_quo));
+    recip_divider #(.NUM_W(1), .NUM_SH(30), .DEN_W(20), .Q(20)) u_dvn (.clk(clk), .num_hi(1'b1), .den(dvn_den),
+        .quo(dvn_quo));
 endmodule
