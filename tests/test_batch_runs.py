@@ -35,6 +35,14 @@ def _rows(store: Path) -> list[tuple]:
         return db.execute("SELECT task_id, status, result_json, finished_at FROM results ORDER BY task_id").fetchall()
 
 
+def _committed_so_far(store: Path) -> int:
+    """Rows in a store that a running batch is writing: 0 while it does not exist or has no results table yet."""
+    try:
+        return len(_rows(store)) if store.exists() else 0
+    except sqlite3.OperationalError:  # created, its tables not yet
+        return 0
+
+
 def test_planted_regression_is_named_and_a_junit_failure(tmp_path, capsys):
     """Baseline with the oracle's default boxes, then the same suite with the oracle's min_area_px raised (boxes
     only once the intruder is large): exit 1, the scenario and the metric named, a JUnit failure."""
@@ -123,7 +131,7 @@ def test_kill_9_then_resume_flies_every_run_exactly_once(tmp_path):
     suite = _suite(tmp_path, "resume", """\
         schema_version: 1
         name: resume
-        defaults: {detector: oracle, render: false, overrides: {duration_s: 3.0}}
+        defaults: {detector: oracle, render: false, overrides: {duration_s: 20.0}}
         runs:
           - scenarios: [cc_crossing_uav, cc_head_on_uav, cc_converging_uav]
             seeds: [1, 2]
@@ -136,11 +144,13 @@ def test_kill_9_then_resume_flies_every_run_exactly_once(tmp_path):
     proc = subprocess.Popen(cmd, cwd=REPO, env=env, start_new_session=True, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
     try:
+        # physics-only runs fly at tens of times real time: 20 s runs take a few tenths of a second each, so the
+        # store is polled often enough to kill the suite between its second and its last run
         deadline = time.monotonic() + 600
         while time.monotonic() < deadline and proc.poll() is None:
-            if store.exists() and len(_rows(store)) >= 2:
+            if _committed_so_far(store) >= 2:
                 break
-            time.sleep(0.5)
+            time.sleep(0.02)
     finally:
         os.killpg(proc.pid, signal.SIGKILL)  # the command and its worker, mid-suite
         proc.wait()
