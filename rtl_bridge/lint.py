@@ -1,5 +1,6 @@
 """``python -m rtl_bridge.lint``: ``verilator --lint-only -Wall`` on the core (default parameters, the 640x480
-and 1280x720 configurations, and the small memory-port queues of tests/test_rtl_memory_port.py); prints what Verilator reports and exits non-zero if it reports anything."""
+and 1280x720 configurations, and the small memory-port queues of tests/test_rtl_memory_port.py); prints what
+Verilator reports and exits non-zero if it reports anything."""
 
 from __future__ import annotations
 

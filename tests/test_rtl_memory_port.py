@@ -12,6 +12,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from test_rtl_equivalence import random_stream  # pytest puts tests/ on sys.path
+from test_rtl_hardening import scan_cycles
 
 from detector.fixed_point import FixedPointGmmDetector
 from detector.params import GmmParams
@@ -20,11 +21,6 @@ pytestmark = pytest.mark.rtl
 
 H, W = 48, 64
 N = GmmParams().median_window  # the default build's median window
-
-
-def scan_cycles(w: int, h: int, n: int) -> int:
-    """Clocks of the scan of one frame at one pixel per clock (rtl/README.md, Throughput)."""
-    return (w + 1 + n // 2) * (h + 1 + n // 2)
 
 
 def _compare_stream(mode: str, n: int, seed: int, **rtl_kw) -> tuple[list[int], list[dict]]:
